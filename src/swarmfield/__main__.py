@@ -1,0 +1,5 @@
+"""``python -m swarmfield`` runs the command-line interface."""
+
+from swarmfield.cli import main
+
+main()

@@ -1,0 +1,96 @@
+"""Fig. 4-style plot: each robot's path, its final position, the centre and the band.
+
+Plot functions take data and an optional ``ax``, return an object holding the figure, the axes
+and the artists, and never import a GUI backend (figures are :class:`matplotlib.figure.Figure`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from swarmfield.fields.formation import FormationParams
+
+
+@dataclass
+class PlotResult:
+    """What a plot function drew."""
+
+    figure: Figure
+    axes: Axes
+    lines: list[Any] = field(default_factory=list)
+    markers: list[Any] = field(default_factory=list)
+    patches: list[Any] = field(default_factory=list)
+
+
+def new_axes(ax: Axes | None, size: tuple[float, float] = (6.0, 6.0)) -> tuple[Figure, Axes]:
+    """``ax``'s figure and ``ax``, or a new backend-free figure with one axes."""
+    if ax is not None:
+        return ax.figure, ax  # type: ignore[return-value]
+    fig = Figure(figsize=size, layout="constrained")
+    return fig, fig.add_subplot(1, 1, 1)
+
+
+def band_outline(
+    center: np.ndarray, heading: float, params: FormationParams, radius: float, n: int = 256
+) -> np.ndarray:
+    """Points (n, 2) of the curve where the formation radius equals ``radius`` (ft)."""
+    w = np.asarray(params.widths[:2], dtype=np.float64)
+    if params.radius == "euclidean":
+        a = b = radius
+    else:
+        a, b = radius * np.sqrt(w.min() / w[0]), radius * np.sqrt(w.min() / w[1])
+    s = np.linspace(0.0, 2.0 * np.pi, n)
+    local = np.stack([a * np.cos(s), b * np.sin(s)], axis=1)
+    c, sn = np.cos(heading), np.sin(heading)
+    rot = np.array([[c, -sn], [sn, c]])
+    return center + local @ rot.T
+
+
+def plot_formation(
+    traj: pd.DataFrame,
+    ref: pd.DataFrame,
+    params: FormationParams,
+    ring: float,
+    *,
+    obstacles: list[tuple[list[float], float]] = (),  # type: ignore[assignment]
+    ax: Axes | None = None,
+    title: str | None = None,
+) -> PlotResult:
+    """Paths of every robot, final positions, the centre's path and the final band."""
+    fig, ax = new_axes(ax)
+    res = PlotResult(fig, ax)
+    for _robot, g in traj.groupby("robot", sort=True):
+        g = g[g["alive"]]
+        if g.empty:
+            continue
+        (ln,) = ax.plot(g["x"], g["y"], lw=0.8, alpha=0.7)
+        res.lines.append(ln)
+        res.markers.append(
+            ax.plot(g["x"].iloc[-1], g["y"].iloc[-1], "o", color=ln.get_color(), ms=5)[0]
+        )
+    res.lines.append(ax.plot(ref["center_x"], ref["center_y"], "k--", lw=0.8, label="centre")[0])
+    last = ref.iloc[-1]
+    c = np.array([last["center_x"], last["center_y"]])
+    res.markers.append(ax.plot(*c, "k+", ms=10)[0])
+    if ring > 0:
+        b = band_outline(c, float(last["heading"]), params, ring)
+        res.lines.append(
+            ax.plot(b[:, 0], b[:, 1], "k:", lw=1.0, label=f"band r* = {ring:.2f} ft")[0]
+        )
+    from matplotlib.patches import Circle
+
+    for center, radius in obstacles:
+        res.patches.append(ax.add_patch(Circle(center, radius, color="0.4", alpha=0.6)))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (ft)")
+    ax.set_ylabel("y (ft)")
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=8)
+    return res
