@@ -102,7 +102,7 @@ def time_series(
 
 
 def per_robot_window(traj: pd.DataFrame, ref: pd.DataFrame, t0: float) -> pd.DataFrame:
-    """Per live robot over t ≥ t0: radius range (ft) and mean angular rate (rad/s) about the centre."""
+    """Per live robot over t ≥ t0: radius range (ft) and mean angular rate (rad/s)."""
     w = traj[(traj["t"] >= t0 - 1e-9) & traj["alive"]]
     if w.empty:
         return pd.DataFrame(columns=["radius_range_ft", "angular_rate_rad_s"])
