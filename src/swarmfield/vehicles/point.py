@@ -134,7 +134,9 @@ def point_velocity(command: FloatArray, kappa: float, max_speed: float) -> Float
     return np.where(has[:, None], v_sp[:, None] * unit, kappa * command)
 
 
-def point_step(state: FloatArray, command: FloatArray, dt: float, params: PointVehicle) -> FloatArray:
+def point_step(
+    state: FloatArray, command: FloatArray, dt: float, params: PointVehicle
+) -> FloatArray:
     """Advance holonomic points by ``dt`` s: x ← x + dt·v, exact for a held command.
 
     Parameters
@@ -173,7 +175,7 @@ def rest_state(positions: FloatArray, headings: FloatArray, n_columns: int) -> F
     if headings.shape != (positions.shape[0],):
         raise ValueError(f"headings: expected shape ({positions.shape[0]},), got {headings.shape}")
     out = np.zeros((positions.shape[0], n_columns), dtype=np.float64)
-    out[:, X:Y + 1] = positions
+    out[:, X : Y + 1] = positions
     out[:, HEADING] = wrap_angle(headings)
     return out
 

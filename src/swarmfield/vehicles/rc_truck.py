@@ -124,7 +124,14 @@ def deriv(t: float, x: FloatArray, u: tuple[float, float], params: RCTruck) -> F
     alpha = steer_angle(np.float64(psi_sp), np.float64(psi), params.steer_limit)
     ground = v * np.cos(alpha)
     return np.array(
-        [di, dw, dv, ground * np.cos(psi), ground * np.sin(psi), v * np.sin(alpha) / params.wheelbase]
+        [
+            di,
+            dw,
+            dv,
+            ground * np.cos(psi),
+            ground * np.sin(psi),
+            v * np.sin(alpha) / params.wheelbase,
+        ]
     )  # eq. (21)–(23)
 
 

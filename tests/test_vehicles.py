@@ -1,0 +1,434 @@
+"""Vehicle models: analytic solutions, a stiff-solver reference, limits and properties."""
+
+from __future__ import annotations
+
+import contextlib
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from numpy.testing import assert_allclose, assert_array_equal
+from scipy.integrate import solve_ivp
+
+from swarmfield.vehicles import (
+    COMMON_COLUMNS,
+    VEHICLES,
+    PointVehicle,
+    RCTruck,
+    UnicycleVehicle,
+    Vehicle,
+    make_vehicle,
+    vehicle_parameters,
+)
+from swarmfield.vehicles.point import heading_setpoint, speed_setpoint
+from swarmfield.vehicles.rc_truck import deriv, discrete_loop, loop_matrices
+
+DT = 0.01
+ALL = (PointVehicle(), UnicycleVehicle(), RCTruck())
+DEG30 = np.deg2rad(30.0)
+
+
+@contextlib.contextmanager
+def strict():
+    """Turn warnings and numpy overflow, division by zero and invalid results into errors."""
+    with warnings.catch_warnings(), np.errstate(divide="raise", over="raise", invalid="raise"):
+        warnings.simplefilter("error")
+        yield
+
+
+def run(vehicle, state, command, steps, dt=DT):
+    for _ in range(steps):
+        state = vehicle.step(state, command, dt)
+    return state
+
+
+def heading_cmd(angle, magnitude=1.0):
+    """A (1, 2) field command of the given direction (rad) and magnitude."""
+    return magnitude * np.array([[np.cos(angle), np.sin(angle)]])
+
+
+def at_rest(vehicle, n=1, heading=0.0):
+    return vehicle.initial_state(np.zeros((n, 2)), np.full(n, heading))
+
+
+# --- set points, eq. (24)-(25) -----------------------------------------------------------
+
+
+def test_speed_setpoint_scales_and_saturates():
+    c = np.array([[0.3, 0.4], [3.0, 4.0], [1e12, -1e12], [1e300, 1e300], [0.0, 0.0]])
+    assert_allclose(speed_setpoint(c, 10.0, 20.0), [5.0, 20.0, 20.0, 20.0, 0.0])
+
+
+def test_literal_heading_differs_from_atan2_only_for_negative_vx():
+    c = np.array([[1.0, 1.0], [1.0, -2.0], [-1.0, 1.0], [-1.0, -2.0], [0.0, 3.0], [0.0, -3.0]])
+    psi = np.zeros(len(c))
+    a = heading_setpoint(c, psi, "atan2")
+    with strict():
+        lit = heading_setpoint(c, psi, "literal")
+    assert_allclose(lit[:2], a[:2])
+    assert_allclose(np.abs(lit[2:4] - a[2:4]), np.pi)  # points opposite to the field
+    assert_allclose(lit[:4], np.arctan(c[:4, 1] / c[:4, 0]))
+    assert_allclose(lit[4:], [np.pi / 2, -np.pi / 2])
+
+
+def test_no_direction_keeps_heading():
+    c = np.array([[0.0, 0.0], [1e-13, -1e-13]])
+    psi = np.array([0.7, -2.0])
+    for mode in ("atan2", "literal"):
+        assert_array_equal(heading_setpoint(c, psi, mode), psi)
+
+
+# --- point ------------------------------------------------------------------------------
+
+
+def test_point_straight_line_and_saturation():
+    v = PointVehicle()
+    s0 = v.initial_state(np.array([[1.0, 2.0], [0.0, 0.0]]), np.zeros(2))
+    c = np.array([[0.1, 0.05], [30.0, 40.0]])
+    s = run(v, s0, c, 100)
+    assert_allclose(s[0, :2], [1.0 + 1.0 * 1.0, 2.0 + 0.5 * 1.0], rtol=1e-12)
+    assert_allclose(s[1, :2], [12.0, 16.0], rtol=1e-12)  # |v| clipped to 20 ft/s
+    assert_allclose(s[:, 3], [np.hypot(1.0, 0.5), 20.0])
+    assert_allclose(s[:, 2], np.arctan2(c[:, 1], c[:, 0]))
+    s2 = v.step(s, np.zeros((2, 2)), DT)
+    assert_array_equal(s2[:, :3], s[:, :3])  # zero command: stop, keep heading
+    assert_array_equal(s2[:, 3], 0.0)
+
+
+# --- unicycle ---------------------------------------------------------------------------
+
+
+def test_unicycle_circle_at_saturated_turn_rate():
+    v = UnicycleVehicle()
+    # Set point at (almost) -π from heading 0: error ≈ -π + 3t stays beyond -0.6 rad until
+    # t ≈ 0.85 s, so ω = -3 rad/s the whole time and the path is a circle of radius v/3.
+    c = heading_cmd(-np.pi + 1e-9, 1.5)  # v = 15 ft/s
+    t = 0.8
+    s = run(v, at_rest(v), c, 80)
+    w, speed = -3.0, 15.0
+    x = speed / w * np.sin(w * t)
+    y = speed / w * (1.0 - np.cos(w * t))
+    assert_allclose(s[0, :3], [x, y, w * t], atol=1e-12)
+    assert_allclose(s[0, 3:], [speed, w])
+
+
+def test_unicycle_straight_line_and_heading_convergence():
+    v = UnicycleVehicle()
+    s = run(v, at_rest(v), heading_cmd(0.0, 1.0), 50)
+    assert_allclose(s[0, :3], [5.0, 0.0, 0.0], atol=1e-12)
+    s = run(v, at_rest(v), heading_cmd(0.5, 1.0), 300)
+    assert abs(s[0, 2] - 0.5) < 1e-6  # error × 0.95 per step
+
+
+def test_unicycle_arc_is_exact_for_any_step():
+    v = UnicycleVehicle(k_heading=1.0, max_turn_rate=0.1)  # error ≥ 0.9 rad: ω = 0.1 held
+    s_many = run(v, at_rest(v), heading_cmd(1.0), 100, dt=0.01)
+    s_one = run(v, at_rest(v), heading_cmd(1.0), 1, dt=1.0)
+    assert_allclose(s_many[0, :3], s_one[0, :3], rtol=1e-9)
+
+
+@pytest.mark.parametrize("vehicle", [UnicycleVehicle(), RCTruck()])
+def test_heading_error_turns_the_short_way_across_pi(vehicle):
+    s = at_rest(vehicle, heading=np.pi - 0.1)
+    s = vehicle.step(s, heading_cmd(-np.pi + 0.1), DT)
+    s = vehicle.step(s, heading_cmd(-np.pi + 0.1), DT)
+    turn = s[0, 4] if vehicle.name == "unicycle" else s[0, 6]
+    assert turn > 0.0  # +0.2 rad, not -2π + 0.2
+    assert -np.pi < s[0, 2] <= np.pi
+
+
+def test_literal_setpoint_drives_opposite_for_negative_vx():
+    c = np.array([[-1.0, 0.0]])
+    atan = run(UnicycleVehicle(), at_rest(UnicycleVehicle()), c, 400)
+    lit_v = UnicycleVehicle(heading_setpoint="literal")
+    lit = run(lit_v, at_rest(lit_v), c, 400)
+    assert atan[0, 0] < -20.0  # turns around and follows the field
+    assert_allclose(lit[0, :3], [40.0, 0.0, 0.0])  # tan⁻¹(0/−1) = 0: drives away from it
+
+
+# --- RC truck: the speed loop -----------------------------------------------------------
+
+
+def test_truck_loop_dc_gain_equals_continuous():
+    p = RCTruck()
+    a, b = loop_matrices(p)
+    ad, bd = discrete_loop(p, DT)
+    dc_cont = -np.linalg.solve(a[:3, :3], b[:3])
+    dc_disc = np.linalg.solve(np.eye(3) - ad[:3, :3], bd[:3])
+    assert_allclose(dc_cont, [0.0, 0.0, 1.0], atol=1e-12)
+    assert_allclose(dc_disc, dc_cont, atol=1e-9)
+
+
+def test_truck_open_loop_poles_match_errata():
+    a, _ = loop_matrices(RCTruck())  # the motor block (i, w_m) does not depend on kp
+    poles = np.sort(np.linalg.eigvals(a[:2, :2]).real)
+    assert_allclose(poles, [-2573.0, -27.2], rtol=2e-3)
+
+
+@pytest.mark.parametrize("kp", [1.0, 10.0, 50.0])
+@pytest.mark.parametrize("dt", [0.01, 0.05])
+def test_truck_loop_matches_stiff_solver(kp, dt):
+    p = RCTruck(kp=kp)
+    a, b = loop_matrices(p)
+    z0, v_sp = np.array([100.0, 30.0, 5.0, 0.0]), 12.0
+    sol = solve_ivp(
+        lambda t, z: a @ z + b * v_sp,
+        (0, dt),
+        z0,
+        "LSODA",
+        rtol=1e-10,
+        atol=1e-12,
+        jac=lambda t, z: a,
+    )
+    ad, bd = discrete_loop(p, dt)
+    got, ref = ad @ z0 + bd * v_sp, sol.y[:, -1]
+    # The current ends as a small residue of a transient of ~1e5 A: scale by each peak.
+    peak = np.max(np.abs(sol.y), axis=1)
+    assert np.all(np.abs(got - ref) <= 1e-8 * np.abs(ref) + 1e-10 * peak)
+
+
+def test_truck_step_matches_continuous_model_at_saturated_steering():
+    p = RCTruck()
+    v_sp, psi_sp = 10.0, np.deg2rad(170.0)  # error stays > 30°: α = 30° throughout
+    x0 = np.array([0.0, 0.0, 0.0, 1.0, 2.0, 0.0])
+    sol = solve_ivp(deriv, (0, 0.1), x0, "LSODA", args=((v_sp, psi_sp), p), rtol=1e-10, atol=1e-12)
+    ref = sol.y[:, -1]
+    s = p.initial_state(np.array([[1.0, 2.0]]), np.zeros(1))
+    s = run(p, s, heading_cmd(psi_sp, v_sp / p.kappa), 10)
+    assert_allclose(s[0, [4, 5, 3, 0, 1, 2]], ref, rtol=1e-7, atol=1e-8)
+    assert_allclose(s[0, 6], DEG30)
+
+
+def test_truck_step_converges_to_continuous_model_as_dt_shrinks():
+    p = RCTruck()
+    x0 = np.array([0.0, 0.0, 8.0, 0.0, 0.0, 0.0])
+    u = (8.0, 0.2)  # unsaturated steering: the held α_s is first-order accurate
+    ref = solve_ivp(deriv, (0, 0.2), x0, "LSODA", args=(u, p), rtol=1e-10, atol=1e-12).y[:, -1]
+    errs = []
+    for n in (20, 40, 80):
+        s = np.array([[0.0, 0.0, 0.0, 8.0, 0.0, 0.0, 0.0]])
+        s = run(p, s, heading_cmd(0.2, 0.8), n, dt=0.2 / n)
+        errs.append(np.hypot(*(s[0, :2] - ref[3:5])))
+    assert errs[0] < 1e-2 and errs[2] < errs[1] < errs[0]
+    assert_allclose(errs[0] / errs[1], 2.0, rtol=0.25)  # first order
+
+
+def test_truck_semigroup_one_long_step_equals_many():
+    p = RCTruck()
+    s0 = at_rest(p)
+    c = heading_cmd(0.0, 1.0)
+    assert_allclose(run(p, s0, c, 100)[0, :6], run(p, s0, c, 1, dt=1.0)[0, :6], rtol=1e-9)
+
+
+def test_truck_speed_converges_to_setpoint():
+    p = RCTruck()
+    s = run(p, at_rest(p), heading_cmd(0.0, 1.0), 1, dt=120.0)
+    assert_allclose(s[0, 3], 10.0, rtol=1e-9)
+    assert abs(s[0, 4]) < 1e-6 and abs(s[0, 5]) < 1e-6  # i → 0, w_m → 0
+
+
+@pytest.mark.parametrize("kp", [1.0, 2.0, 5.0, 10.0, 20.0, 50.0])
+def test_truck_stable_at_10ms_for_kp_range(kp):
+    p = RCTruck(kp=kp)
+    ad, _ = discrete_loop(p, DT)
+    assert np.max(np.abs(np.linalg.eigvals(ad[:3, :3]))) < 1.0
+    s = run(p, at_rest(p), heading_cmd(0.0, 1.0), 2000)
+    assert np.all(np.isfinite(s)) and abs(s[0, 3] - 10.0) < 0.02 * 10.0
+
+
+def test_explicit_euler_blows_up_at_10ms():
+    """Evidence for the exact discretisation: forward Euler on eq. (17)-(20), (26)."""
+    p = RCTruck()
+    a, b = loop_matrices(p)
+    assert np.max(np.abs(np.linalg.eigvals(np.eye(3) + DT * a[:3, :3]))) > 10.0
+    z = np.zeros(3)
+    with np.errstate(all="ignore"):
+        for _ in range(20):
+            z = z + DT * (a[:3, :3] @ z + b[:3] * 10.0)
+    assert not np.all(np.abs(z) < 1e6)
+
+
+def test_truck_default_kp_never_overshoots_but_kp20_does():
+    """0 → 20 ft/s sampled every 0.1 ms: kp = 10 stays below 20 ft/s; kp = 20 peaks ≈ 21.9."""
+    peaks = {}
+    for kp in (10.0, 20.0):
+        p = RCTruck(kp=kp)
+        s, vmax = at_rest(p), 0.0
+        for _ in range(200):
+            s = p.step(s, heading_cmd(0.0, 1e12), 1e-4)
+            vmax = max(vmax, s[0, 3])
+        peaks[kp] = vmax
+    assert peaks[10.0] <= 20.0 and peaks[20.0] > 21.0
+
+
+def test_truck_speed_limit_for_huge_commands():
+    p = RCTruck()
+    s = run(p, at_rest(p), heading_cmd(0.3, 1e12), 3000)
+    assert s[0, 3] <= 20.0 and s[0, 3] > 19.9
+    s = run(p, s, heading_cmd(0.3, 1e12), 1, dt=200.0)
+    assert_allclose(s[0, 3], 20.0, rtol=1e-9)
+
+
+def test_truck_response_numbers_in_docs():
+    """The step-response figures quoted in docs/vehicles.md (kp = 10, dt = 10 ms)."""
+    p = RCTruck()
+    s = run(p, at_rest(p), heading_cmd(0.0, 1.0), 1)
+    assert s[0, 3] > 9.0  # 90 % and 95 % within the first step
+    s = run(p, s, heading_cmd(0.0, 1.0), 9)
+    assert_allclose(s[0, 3] / 10.0, 0.9735, atol=5e-4)  # at 0.1 s
+
+
+# --- RC truck: steering and kinematics --------------------------------------------------
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_truck_steering_saturates_at_30_degrees(sign):
+    p = RCTruck()
+    s = p.step(at_rest(p), heading_cmd(sign * 2.0), DT)
+    assert_allclose(s[0, 6], sign * DEG30)
+    s = p.step(at_rest(p), heading_cmd(sign * 0.2), DT)
+    assert_allclose(s[0, 6], sign * 0.2)
+
+
+def test_truck_minimum_turning_radius():
+    p = RCTruck()
+    s = at_rest(p)
+    pts = []
+    for k in range(400):  # command always 90° left of the heading: steering stays at +30°
+        s = p.step(s, heading_cmd(s[0, 2] + np.pi / 2, 0.5), DT)
+        if k >= 200:
+            pts.append(s[0, :2])
+    pts = np.array(pts)
+    # Least-squares circle: x² + y² = 2ax + 2by + c.
+    m = np.column_stack([2 * pts, np.ones(len(pts))])
+    (a, b, c), *_ = np.linalg.lstsq(m, (pts**2).sum(axis=1), rcond=None)
+    radius = np.sqrt(c + a * a + b * b)
+    assert_allclose(radius, 0.5 / np.tan(DEG30), rtol=1e-9)
+    assert_allclose(radius, 0.866, atol=1e-3)
+
+
+# --- all models -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("vehicle", ALL, ids=lambda v: v.name)
+def test_vectorised_step_equals_per_robot_step(vehicle):
+    rng = np.random.default_rng(3)
+    n = 16
+    s = vehicle.initial_state(rng.normal(0, 10, (n, 2)), rng.uniform(-4, 4, n))
+    for _ in range(3):
+        c = rng.normal(0, 1, (n, 2))
+        c[0] = 0.0
+        c[1] *= 1e12
+        s = vehicle.step(s, c, DT)
+        alone = np.vstack([vehicle.step(s[i : i + 1], c[i : i + 1], DT) for i in range(n)])
+        assert_allclose(vehicle.step(s, c, DT), alone, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("vehicle", ALL, ids=lambda v: v.name)
+def test_zero_and_huge_commands_are_finite_without_warnings(vehicle):
+    c = np.array([[0.0, 0.0], [1e12, 1e12], [-1e12, 0.0], [0.0, -1e12], [1e300, -1e300]])
+    s = at_rest(vehicle, len(c))
+    with strict():
+        s = run(vehicle, s, c, 100)
+    assert np.all(np.isfinite(s))
+    assert np.all(s[:, 3] <= 20.0 + 1e-9)
+
+
+def bounded(lo, hi):
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def states_and_commands(draw, vehicle):
+    n = draw(st.integers(1, 6))
+    k = len(vehicle.columns)
+    scale = np.array([1e6, 1e6, 1e3, 30.0, 1e5, 1e4, 3.0])[:k]
+    unit = draw(arrays(np.float64, (n, k), elements=bounded(-1.0, 1.0)))
+    mag = draw(st.sampled_from([0.0, 1e-14, 1.0, 1e12, 1e300]))
+    cmd = draw(arrays(np.float64, (n, 2), elements=bounded(-1.0, 1.0))) * mag
+    dt = draw(bounded(1e-4, 0.05))
+    return unit * scale, cmd, dt
+
+
+@pytest.mark.parametrize("vehicle", ALL, ids=lambda v: v.name)
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_property_finite_same_shape_and_inputs_untouched(vehicle, data):
+    state, cmd, dt = data.draw(states_and_commands(vehicle))
+    state0, cmd0 = state.copy(), cmd.copy()
+    with strict():
+        out = vehicle.step(state, cmd, dt)
+    assert out.shape == state.shape and out.dtype == np.float64
+    assert np.all(np.isfinite(out))
+    assert np.all((out[:, 2] > -np.pi) & (out[:, 2] <= np.pi))
+    assert_array_equal(state, state0)
+    assert_array_equal(cmd, cmd0)
+
+
+# --- protocol, registry, validation -----------------------------------------------------
+
+
+@pytest.mark.parametrize("vehicle", ALL, ids=lambda v: v.name)
+def test_protocol_and_initial_state(vehicle):
+    assert isinstance(vehicle, Vehicle)
+    assert vehicle.columns[:4] == COMMON_COLUMNS
+    assert VEHICLES[vehicle.name] is type(vehicle)
+    s = vehicle.initial_state(np.array([[1.0, 2.0]]), np.array([3 * np.pi]))
+    assert s.shape == (1, len(vehicle.columns))
+    assert_allclose(s[0, :3], [1.0, 2.0, np.pi])
+    assert_array_equal(s[0, 3:], 0.0)
+    assert vehicle.max_dt > 0
+
+
+def test_max_dt_values():
+    assert PointVehicle().max_dt == np.inf
+    assert_allclose(UnicycleVehicle().max_dt, 0.1)
+    assert_allclose(RCTruck().max_dt, 0.0125)
+
+
+def test_make_vehicle():
+    assert make_vehicle("rc_truck", kp=20.0) == RCTruck(kp=20.0)
+    assert "kp" in vehicle_parameters("rc_truck") and "name" not in vehicle_parameters("point")
+    with pytest.raises(ValueError, match=r"unknown vehicle 'car'; allowed: point, unicycle, rc_"):
+        make_vehicle("car")
+    with pytest.raises(ValueError, match=r"'k_p' \(did you mean 'kp'\?\)"):
+        make_vehicle("rc_truck", k_p=3.0)
+    with pytest.raises(ValueError, match="'name'"):
+        make_vehicle("point", name="x")
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs", "match"),
+    [
+        (PointVehicle, {"kappa": -1.0}, r"PointVehicle\.kappa: must be a finite number > 0"),
+        (UnicycleVehicle, {"max_turn_rate": np.inf}, r"max_turn_rate: must be a finite"),
+        (UnicycleVehicle, {"heading_setpoint": "atan"}, r"one of atan2, literal"),
+        (RCTruck, {"kp": 0.0}, r"RCTruck\.kp: must be a finite number > 0"),
+        (RCTruck, {"steer_limit": 2.0}, r"RCTruck\.steer_limit: must be in \(0, π/2\)"),
+        (RCTruck, {"wheelbase": True}, r"RCTruck\.wheelbase"),
+    ],
+)
+def test_parameter_validation(cls, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        cls(**kwargs)
+
+
+def test_step_rejects_bad_shapes_and_dt():
+    v = UnicycleVehicle()
+    s = at_rest(v, 2)
+    with pytest.raises(ValueError, match="command"):
+        v.step(s, np.zeros((3, 2)), DT)
+    with pytest.raises(ValueError, match="state"):
+        v.step(s[:, :4], np.zeros((2, 2)), DT)
+    with pytest.raises(ValueError, match="dt"):
+        v.step(s, np.zeros((2, 2)), 0.0)
+
+
+def test_discretisation_is_cached_and_read_only():
+    p = RCTruck()
+    ad, bd = discrete_loop(p, DT)
+    assert discrete_loop(RCTruck(), DT)[0] is ad
+    assert not ad.flags.writeable and not bd.flags.writeable
