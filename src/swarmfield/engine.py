@@ -40,6 +40,8 @@ class Model:
     obstacle_radii: FloatArray = field(default_factory=lambda: np.zeros(0))
     #: ``avoidance.distance = "auto"``: D = auto_fraction × (band perimeter / live count).
     auto_fraction: float | None = None
+    #: ``engine.backend``: "numpy" (the vectorised reference), "numba" or "auto".
+    backend: str = "auto"
 
     @property
     def dim(self) -> int:

@@ -109,6 +109,7 @@ def build_model(sc: Scenario) -> Model:
         obstacle_centers=np.array([o.center for o in obstacles], dtype=np.float64).reshape(-1, 2),
         obstacle_radii=np.array([o.radius for o in obstacles], dtype=np.float64),
         auto_fraction=auto,
+        backend=sc.engine.backend,
     )
 
 

@@ -168,6 +168,14 @@ class Obstacle(_Table):
     radius: Pos
 
 
+class EngineTable(_Table):
+    """``[engine]``: how the step is computed (never what it computes)."""
+
+    #: "numpy": the plain vectorised reference; "numba": the compiled fused step;
+    #: "auto": numba where the model supports it, else numpy.
+    backend: Literal["auto", "numpy", "numba"] = "auto"
+
+
 class Record(_Table):
     """``[record]``: how the trajectory is streamed to disk."""
 
@@ -194,6 +202,7 @@ class Scenario(_Table):
     path: Path | None = None
     obstacles: list[Obstacle] = []
     record: Record = Record()
+    engine: EngineTable = EngineTable()
 
     @model_validator(mode="after")
     def _times(self) -> Scenario:
