@@ -23,8 +23,8 @@ from swarmfield.vehicles import (
     make_vehicle,
     vehicle_parameters,
 )
-from swarmfield.vehicles.point import heading_setpoint, speed_setpoint
 from swarmfield.vehicles.rc_truck import deriv, discrete_loop, loop_matrices
+from swarmfield.vehicles.setpoints import heading_setpoint, speed_setpoint
 
 DT = 0.01
 ALL = (PointVehicle(), UnicycleVehicle(), RCTruck())

@@ -44,7 +44,7 @@ class Vehicle(Protocol):
         ...
 
     def initial_state(self, positions: FloatArray, headings: FloatArray) -> FloatArray:
-        """State block ``(N, k)`` for robots at rest at ``positions`` (N, 2) ft, ``headings`` (N,) rad."""
+        """State (N, k) of robots at rest at ``positions`` (N, 2) ft, ``headings`` (N,) rad."""
         ...
 
     def step(self, state: FloatArray, command: FloatArray, dt: float) -> FloatArray:

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .base import COMMON_COLUMNS, HEADING, SPEED, FloatArray, X, Y, wrap_angle
-from .point import (
+from .setpoints import (
     HEADING_SETPOINTS,
     HeadingSetpoint,
     check_param,

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .base import COMMON_COLUMNS, HEADING, SPEED, FloatArray, X, Y, wrap_angle
-from .point import (
+from .setpoints import (
     HEADING_SETPOINTS,
     HeadingSetpoint,
     check_param,
