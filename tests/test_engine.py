@@ -129,8 +129,9 @@ def test_auto_avoidance_distance_follows_live_count():
     sim = Simulation("paper-circle", overrides=['avoidance.distance="auto"'])
     d10 = sim.model.avoidance_distance(10)
     d8 = sim.model.avoidance_distance(8)
-    assert d8 == pytest.approx(d10 * 10 / 8)
-    assert 5.0 < d10 < 6.6  # a fraction of the even spacing on the 10.45 ft ring (6.56 ft)
+    # D is a fraction of the chord between evenly spaced neighbours on the band.
+    assert d8 == pytest.approx(d10 * np.sin(np.pi / 8) / np.sin(np.pi / 10))
+    assert 5.0 < d10 < 6.5  # the chord on the 10.45 ft ring is 6.46 ft
 
 
 @pytest.fixture(scope="module")

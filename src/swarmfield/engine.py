@@ -38,7 +38,7 @@ class Model:
     attraction: AttractionParams | None = None
     obstacle_centers: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     obstacle_radii: FloatArray = field(default_factory=lambda: np.zeros(0))
-    #: ``avoidance.distance = "auto"``: D = auto_fraction × (band perimeter / live count).
+    #: ``avoidance.distance = "auto"``: D = auto_fraction × the even neighbour chord on the band.
     auto_fraction: float | None = None
     #: ``engine.backend``: "numpy" (the vectorised reference), "numba" or "auto".
     backend: str = "auto"
@@ -49,11 +49,24 @@ class Model:
         return len(self.formation.widths)
 
     def avoidance_distance(self, n_alive: int) -> float:
-        """The robot–robot avoidance distance D (ft) for ``n_alive`` live robots."""
+        """The robot–robot avoidance distance D (ft) for ``n_alive`` live robots.
+
+        A number keeps the paper's fixed D. With ``avoidance.distance = "auto"``, D is
+        ``auto_fraction`` × the straight-line distance between neighbours spaced evenly on the
+        band: the arc P/n (P = :func:`band_perimeter`) shortened to its chord,
+
+            D = f · (P/n) · sin(π/n) / (π/n)      (= f · 2 r* sin(π/n) on a circle),
+
+        with n = max(n_alive, 2). f < 1 keeps D feasible (neighbours at even spacing are just
+        outside it), so a loss or an addition re-spaces the swarm around the band without
+        pushing the ring off its radius; the sigmoid tail of S_avoid then equalises the gaps.
+        """
         assert self.avoidance is not None
         if self.auto_fraction is None:
             return self.avoidance.distance
-        return self.auto_fraction * band_perimeter(self.formation) / max(n_alive, 1)
+        n = max(int(n_alive), 2)
+        chord = np.sin(np.pi / n) / (np.pi / n)
+        return float(self.auto_fraction * band_perimeter(self.formation) / n * chord)
 
 
 def band_perimeter(params: FormationParams) -> float:

@@ -7,23 +7,32 @@
     sim.frame()              # a pandas DataFrame of the swarm now
 
 It owns the run's ``numpy.random.Generator`` (seeded from the scenario) and checks after each
-step that the state is finite. Recording, plotting and files live in :mod:`swarmfield.run`.
+step that the state is finite. Between steps a script may change the swarm (see
+:mod:`swarmfield.events`)::
+
+    sim.remove([3, 7])                   # robots lost
+    sim.add([[25.0, 0.0]])               # a new robot (new id)
+    sim.scatter(20.0)                    # loss of configuration
+    sim.set({"formation.d_c": 15.0})     # any scenario parameter
+    sim.schedule(at=30.0, remove=[2])    # or later, in time order
+
+Recording, plotting and files live in :mod:`swarmfield.run`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from swarmfield import engine
+from swarmfield import engine, events
 from swarmfield.engine import Diagnostics, Model, SwarmState
 from swarmfield.reference import ReferenceState
 from swarmfield.scenario.build import build_model, initial_state
 from swarmfield.scenario.load import load_scenario
-from swarmfield.scenario.schema import Scenario
+from swarmfield.scenario.schema import Event, Scenario, flatten_updates, set_key_problem
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -44,9 +53,14 @@ class Simulation:
         self.model: Model = build_model(self.scenario)
         self.state: SwarmState = initial_state(self.scenario, self.model, self.rng)
         self.diagnostics: Diagnostics | None = None
-        #: Index of the next scheduled event of ``scenario.events`` (events are applied
-        #: between steps, in time order; see :mod:`swarmfield.events`).
+        #: The parameters now: the scenario with every ``set`` applied so far (no events).
+        self.params: Scenario = events.base_params(self.scenario)
+        #: The schedule: ``scenario.events`` in time order, plus :meth:`schedule`\d ones.
+        self.events: list[Event] = sorted(self.scenario.events, key=lambda e: e.at)
+        #: Index in :attr:`events` of the next event due (the checkpoint stores it).
         self.event_index = 0
+        #: Every event applied so far, scheduled or immediate, with ``at`` = when it was applied.
+        self.history: list[Event] = []
 
     # -- time ---------------------------------------------------------------------------------
     @property
@@ -78,8 +92,9 @@ class Simulation:
         return diag
 
     def step(self, n: int = 1) -> SwarmState:
-        """Advance ``n`` steps and return the new state."""
+        """Advance ``n`` steps (applying scheduled events between them); return the state."""
         for _ in range(int(n)):
+            self.apply_due_events()
             self.advance()
         return self.state
 
@@ -88,27 +103,99 @@ class Simulation:
         return engine.command(self.model, self.state.positions, self.state.alive, self.reference())
 
     # -- events (structural changes happen only between steps) ------------------------------
-    def apply_due_events(self) -> list[object]:
+    def apply_due_events(self) -> list[Event]:
         """Apply every scheduled event whose time has come; return those applied."""
-        events = getattr(self.scenario, "events", None) or []
-        applied: list[object] = []
-        while self.event_index < len(events) and events[self.event_index].at <= self.t + 1e-9:
-            from swarmfield.events import apply_event
-
-            apply_event(self, events[self.event_index])
-            applied.append(events[self.event_index])
+        applied: list[Event] = []
+        dt = self.scenario.dt
+        while (
+            self.event_index < len(self.events)
+            and events.event_step(self.events[self.event_index].at, dt) <= self.state.step
+        ):
+            e = self.events[self.event_index]
+            events.apply_event(self, e)
+            self.history.append(e.model_copy(update={"at": self.t}))
+            applied.append(e)
             self.event_index += 1
         return applied
 
     def restore_events(self, event_index: int) -> None:
         """After restoring a checkpoint: re-apply the model part of the first ``event_index``
         events (parameter changes) without touching the restored state."""
-        events = getattr(self.scenario, "events", None) or []
-        if event_index:
-            from swarmfield.events import replay_model
-
-            replay_model(self, events[:event_index])
+        done = self.events[:event_index]
+        events.replay_model(self, done)
+        dt = self.scenario.dt
+        self.history = [e.model_copy(update={"at": events.event_step(e.at, dt) * dt}) for e in done]
         self.event_index = event_index
+
+    def schedule(self, event: Event | Mapping[str, Any] | None = None, /, **fields: Any) -> Event:
+        """Schedule an event (an :class:`Event`, a dict, or its fields as keywords)::
+
+            sim.schedule(at=30.0, remove=[3, 7])
+            sim.schedule({"at": 45.0, "set": {"formation.d_c": 15.0}})
+
+        It runs between steps in time order (after events already scheduled for the same time).
+        Its keys are checked now; ``set`` values are validated when it is applied.
+        """
+        e = events.parse_event(dict(fields) if event is None else event)
+        if events.event_step(e.at, self.scenario.dt) < self.state.step:
+            raise events.EventError(f"event at = {e.at!r}: in the past (t = {self.t:.6g} s)")
+        for key in flatten_updates(e.set or {}):
+            problem = set_key_problem(key)
+            if problem is not None:
+                raise events.EventError(f"event set: {problem}")
+        k = len(self.events)
+        while k > self.event_index and self.events[k - 1].at > e.at:
+            k -= 1
+        self.events.insert(k, e)
+        return e
+
+    def apply(self, event: Mapping[str, Any] | Event | None = None, /, **fields: Any) -> Event:
+        """Apply an event now (``at`` is ignored and may be left out); return it as applied."""
+        data = dict(fields) if event is None else event
+        if not isinstance(data, Event):
+            data = {"at": self.t, **{k: v for k, v in dict(data).items() if k != "at"}}
+        e = events.parse_event(data).model_copy(update={"at": self.t})
+        events.apply_event(self, e)
+        self.history.append(e)
+        return e
+
+    def remove(self, ids: Iterable[int] | int) -> None:
+        """Mark robots ``ids`` lost now (they stay in the state, frozen; ids are not reused)."""
+        self.apply(
+            remove=[int(ids)] if isinstance(ids, int | np.integer) else [int(i) for i in ids]
+        )
+
+    def add(
+        self,
+        positions: Any = None,
+        headings: Any = None,
+        *,
+        count: int | None = None,
+        spawn: Mapping[str, Any] | None = None,
+    ) -> np.ndarray:
+        """Add robots now, at ``positions`` (m, 2) ft or drawn from ``spawn`` (the forms of
+        ``[swarm]``, using the run's generator). Returns the new robots' ids."""
+        add: dict[str, Any] = {}
+        if positions is not None:
+            add["positions"] = np.asarray(positions, dtype=np.float64).reshape(-1, 2).tolist()
+        if headings is not None:
+            add["headings"] = np.asarray(headings, dtype=np.float64).reshape(-1).tolist()
+        if count is not None:
+            add["count"] = int(count)
+        if spawn is not None:
+            add["spawn"] = dict(spawn)
+        first = self.state.next_id
+        self.apply(add=add)
+        return np.arange(first, self.state.next_id, dtype=np.int64)
+
+    def scatter(self, radius: float) -> None:
+        """Move every live robot by a random offset uniform in a disc of ``radius`` ft now."""
+        self.apply(scatter={"radius": float(radius)})
+
+    def set(self, updates: Mapping[str, Any] | None = None, /, **kwargs: Any) -> None:
+        """Change scenario parameters now by key path, e.g. ``sim.set({"formation.d_c": 15})``
+        or ``sim.set(**{"formation.circulate": "cw"})``; the state is kept."""
+        self.apply(set={**dict(updates or {}), **kwargs})
 
     # -- inspection ---------------------------------------------------------------------------
     def frame(self):  # -> pandas.DataFrame

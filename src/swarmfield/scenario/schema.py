@@ -17,9 +17,14 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Vec = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+#: |coordinate| bound (ft): float64 still resolves 1e-4 ft there; keeps ρ² far from overflow.
+MAX_COORD = 1e12
+Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD, allow_inf_nan=False)]
+Vec = Annotated[list[Coord], Field(min_length=2, max_length=2)]
 
 MAX_ROBOTS = 10_000_000
+#: Steps in a run at most (time = step·dt stays exact in float64 far beyond this).
+MAX_STEPS = 1e12
 
 
 class _Table(BaseModel):
@@ -31,7 +36,7 @@ class Spawn(_Table):
 
     kind: Literal["uniform_disc", "ring", "grid"] = "uniform_disc"
     center: Vec = [0.0, 0.0]
-    radius: Pos = 15.0
+    radius: Annotated[float, Field(gt=0, le=MAX_COORD, allow_inf_nan=False)] = 15.0
     #: "random" (uniform in (−π, π]) or a fixed heading in rad for every robot.
     heading: Literal["random"] | Finite = "random"
 
@@ -119,7 +124,7 @@ class Avoidance(_Table):
     omega: Pos = 0.005
     #: ft, or "auto": a fraction of the even spacing of the live robots on the band.
     distance: Pos | Literal["auto"] | None = None
-    auto_fraction: Annotated[float, Field(gt=0, le=1.5)] = 0.9
+    auto_fraction: Annotated[float, Field(gt=0, le=1.5)] = 0.95
     obstacle_distance: Pos = 2.0
     shape: Literal["unit", "gradient"] | None = None
     direction: Literal["away", "toward"] | None = None
@@ -182,10 +187,191 @@ class Record(_Table):
     chunk_frames: Annotated[int, Field(ge=1, le=1_000_000)] = 100
 
 
+# -- events (issue 6): changes applied between steps --------------------------------------------
+
+#: Top-level tables an event's ``set`` may change; the others fix the run itself.
+SETTABLE = ("formation", "avoidance", "attraction", "path", "obstacles", "vehicle")
+
+
+class Addition(_Table):
+    """``add = {…}`` of an event: new robots, in the spawn forms of ``[swarm]``."""
+
+    count: Annotated[int, Field(ge=1, le=MAX_ROBOTS)] | None = None
+    spawn: Spawn | None = None
+    positions: list[Vec] | None = None
+    headings: list[Finite] | None = None
+
+    @model_validator(mode="after")
+    def _placement(self) -> Addition:
+        if self.positions is not None and self.spawn is not None:
+            raise ValueError("spawn and positions are mutually exclusive; give one")
+        if self.positions is None:
+            if self.count is None:
+                raise ValueError("count is required with spawn (allowed: 1 to 10000000)")
+            if self.headings is not None:
+                raise ValueError("headings needs positions")
+            return self
+        if len(self.positions) == 0:
+            raise ValueError("positions is empty; give at least one [x, y]")
+        if self.count is not None and self.count != len(self.positions):
+            raise ValueError(f"count = {self.count} but positions has {len(self.positions)} rows")
+        if self.headings is not None and len(self.headings) != len(self.positions):
+            raise ValueError(
+                f"headings has {len(self.headings)} values for {len(self.positions)} positions"
+            )
+        return self
+
+    @property
+    def n(self) -> int:
+        """Number of robots added."""
+        return len(self.positions) if self.positions is not None else int(self.count or 0)
+
+
+class Scatter(_Table):
+    """``scatter = {radius}``: each live robot displaced uniformly within a disc (run's rng)."""
+
+    radius: Pos
+
+
+class Event(_Table):
+    """One ``[[events]]`` entry, applied between steps at the first step with t ≥ ``at`` s.
+
+    Its actions run in this order: ``remove`` (ids of robots lost), ``add`` (new robots, new
+    ids), ``scatter`` (loss of configuration), ``set`` (scenario parameters by key path).
+    """
+
+    at: NonNeg
+    remove: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] | None = None
+    add: Addition | None = None
+    scatter: Scatter | None = None
+    #: ``{"formation.d_c" = 15.0, …}``: key paths of the scenario (nested tables are flattened).
+    set: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _something(self) -> Event:
+        if self.remove is None and self.add is None and self.scatter is None and self.set is None:
+            raise ValueError("nothing to do; give one of remove, add, scatter, set")
+        if self.set is not None and not flatten_updates(self.set):
+            raise ValueError('set is empty; give KEY = VALUE pairs, e.g. "formation.d_c" = 15.0')
+        if self.remove is not None and len(frozenset(self.remove)) != len(self.remove):
+            raise ValueError(f"remove = {self.remove}: an id is listed twice")
+        return self
+
+
+def flatten_updates(updates: Any, prefix: str = "") -> dict[str, Any]:
+    """``{"formation": {"d_c": 15}}`` and ``{"formation.d_c": 15}`` → ``{"formation.d_c": 15}``."""
+    out: dict[str, Any] = {}
+    for key, value in dict(updates).items():
+        path = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            out.update(flatten_updates(value, path + "."))
+        else:
+            out[path] = value
+    return out
+
+
+def _table_model(annotation: Any) -> type[BaseModel] | None:
+    """The schema table of a field (``X`` or ``X | None``), None for a value or a list."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    if getattr(annotation, "__origin__", None) is list:
+        return None
+    for arg in getattr(annotation, "__args__", ()) or ():
+        if isinstance(arg, type) and issubclass(arg, BaseModel):
+            return arg
+    return None
+
+
+def set_key_problem(key: str) -> str | None:
+    """Why ``key`` (a dotted path such as ``formation.d_c``) cannot be ``set``, or None."""
+    import difflib
+
+    parts = key.split(".")
+    if parts[0] not in SETTABLE:
+        if parts[0] in Scenario.model_fields:
+            return f"{parts[0]!r} cannot change during a run; settable: {', '.join(SETTABLE)}"
+        close = difflib.get_close_matches(parts[0], SETTABLE, n=1, cutoff=0.6)
+        hint = f"; did you mean {close[0]!r}?" if close else f"; settable: {', '.join(SETTABLE)}"
+        return f"unknown key {key!r}{hint}"
+    model: type[BaseModel] | None = Scenario
+    for depth, part in enumerate(parts):
+        where = ".".join(parts[:depth])
+        if model is None:
+            return f"unknown key {key!r}: {where} is a value, not a table"
+        fields = model.model_fields
+        if part not in fields:
+            close = difflib.get_close_matches(part, list(fields), n=1, cutoff=0.6)
+            if close:
+                hint = ".".join([*parts[:depth], close[0]])
+                return f"unknown key {key!r}; did you mean {hint!r}?"
+            return f"unknown key {key!r}; {where} has: {', '.join(fields)}"
+        model = _table_model(fields[part].annotation)
+    return None
+
+
+def apply_updates(data: dict[str, Any], updates: Any) -> dict[str, Any]:
+    """A copy of the scenario dict ``data`` with each ``set`` key path assigned its value."""
+    import copy
+
+    out = copy.deepcopy(data)
+    for key, value in flatten_updates(updates).items():
+        node = out
+        parts = key.split(".")
+        for part in parts[:-1]:
+            if not isinstance(node.get(part), dict):
+                node[part] = {}
+            node = node[part]
+        node[parts[-1]] = copy.deepcopy(value)
+    return out
+
+
+def check_events(sc: Scenario) -> None:
+    """Validate ``sc.events`` in time order against the swarm and every parameter change.
+
+    Raises ValueError naming the event (``events[k]``, its index in the file) and the key.
+    """
+    from swarmfield.scenario.load import ScenarioError, validate
+
+    order = sorted(range(len(sc.events)), key=lambda k: sc.events[k].at)
+    count = sc.swarm.n
+    removed: set[int] = set()
+    params: dict[str, Any] | None = None
+    for k in order:
+        e, where = sc.events[k], f"events[{k}]"
+        if e.at >= sc.duration:
+            raise ValueError(
+                f"{where}.at = {e.at!r}: must be < duration = {sc.duration!r} "
+                "(the event would never happen)"
+            )
+        for i in e.remove or ():
+            if i >= count:
+                raise ValueError(
+                    f"{where}.remove: unknown robot id {i}; at t = {e.at!r} s the ids are "
+                    f"0 to {count - 1}"
+                )
+            if i in removed:
+                raise ValueError(f"{where}.remove: robot {i} is already removed")
+        removed.update(e.remove or ())
+        count += e.add.n if e.add is not None else 0
+        if e.set is not None:
+            for key in flatten_updates(e.set):
+                problem = set_key_problem(key)
+                if problem is not None:
+                    raise ValueError(f"{where}.set: {problem}")
+            if params is None:
+                params = sc.model_dump(mode="json", exclude_none=True)
+                params.pop("events", None)
+            params = apply_updates(params, e.set)
+            try:
+                validate(params)
+            except ScenarioError as exc:
+                raise ValueError(f"{where}.set: {exc}") from None
+
+
 class Scenario(_Table):
     """A whole scenario file."""
 
-    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.\-]+$")] = (
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")] = (
         "scenario"
     )
     description: str = ""
@@ -202,17 +388,31 @@ class Scenario(_Table):
     path: Path | None = None
     obstacles: list[Obstacle] = []
     record: Record = Record()
+    #: Changes during the run, applied between steps in time order (see swarmfield.events).
+    events: list[Event] = []
     engine: EngineTable = EngineTable()
 
     @model_validator(mode="after")
     def _times(self) -> Scenario:
         if self.duration < self.dt:
-            raise ValueError(f"duration = {self.duration} is shorter than dt = {self.dt}")
+            raise ValueError(f"duration = {self.duration!r}: must be >= dt = {self.dt!r}")
+        if self.duration / self.dt > MAX_STEPS:
+            raise ValueError(
+                f"duration = {self.duration!r}: must be <= {MAX_STEPS:.0e} steps of "
+                f"dt = {self.dt!r} (it is {self.duration / self.dt:.3g})"
+            )
         stride = self.record_every / self.dt
         if abs(stride - round(stride)) > 1e-6 * max(1.0, stride) or round(stride) < 1:
             raise ValueError(
-                f"record_every = {self.record_every} must be a whole multiple of dt = {self.dt}"
+                f"record_every = {self.record_every!r}: must be a whole multiple of "
+                f"dt = {self.dt!r} (e.g. {max(1, round(stride)) * self.dt:.6g})"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _events(self) -> Scenario:
+        if self.events:
+            check_events(self)
         return self
 
     @property

@@ -1,0 +1,262 @@
+"""Events: members lost and added, formation disturbed, parameters changed — between steps only.
+
+Barnes et al., Sec. I: "The swarm should be able to recover and reconfigure itself in the event
+of loss of a team member, loss of configuration or addition of a new team member", and the
+formation must be "reconfigurable based on given and dynamically changing parameters".
+
+An :class:`~swarmfield.scenario.schema.Event` (``[[events]]`` in a scenario file, or
+:meth:`Simulation.schedule` from a script) is applied before the first step whose time is at
+or after its ``at``. Its actions run in the order ``remove``, ``add``, ``scatter``, ``set``:
+
+- ``remove``: the robots are marked lost (``alive = False``); their rows stay, frozen, and are
+  still recorded; ids are never reused.
+- ``add``: new rows appended at rest (``vehicle.initial_state``), ids from ``next_id`` on;
+  ``spawn`` draws from the run's generator, like ``[swarm]``.
+- ``scatter``: every live robot moved by a random offset uniform in a disc of ``radius`` ft
+  (the run's generator); headings, speeds and internal states are kept.
+- ``set``: scenario parameters by key path, validated by re-validating the whole scenario, then
+  the model is rebuilt (:func:`swarmfield.scenario.build.build_model`) and the state is kept.
+  A new ``path.waypoints`` starts the centre on the new path at the event (after waiting
+  ``path.start`` s); any other change keeps the centre's progress along its path.
+
+The state functions here are pure (a :class:`SwarmState` in, a new one out); rows are never
+reordered. :func:`apply_event` and :func:`replay_model` are the glue the
+:class:`~swarmfield.simulation.Simulation` hooks call.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from pydantic import BaseModel, ValidationError
+
+from swarmfield.engine import Model, SwarmState
+from swarmfield.reference import PathReference
+from swarmfield.scenario.build import build_model, spawn_headings, spawn_positions
+from swarmfield.scenario.load import ScenarioError, format_error, validate
+from swarmfield.scenario.schema import (
+    Addition,
+    Event,
+    Scenario,
+    Spawn,
+    apply_updates,
+    flatten_updates,
+    set_key_problem,
+)
+
+if TYPE_CHECKING:
+    from swarmfield.simulation import Simulation
+
+__all__ = [
+    "Event",
+    "EventError",
+    "add_robots",
+    "addition_state",
+    "apply_event",
+    "base_params",
+    "event_step",
+    "parse_event",
+    "rebuild_model",
+    "remove_robots",
+    "replay_model",
+    "scatter_robots",
+    "updated_params",
+]
+
+
+class EventError(ScenarioError):
+    """An event that cannot be applied now (unknown robot, bad key, …); one-line message."""
+
+
+def event_step(at: float, dt: float) -> int:
+    """Index of the step before which an event at ``at`` s is applied: the first t ≥ at."""
+    return max(0, math.ceil((at - 1e-9) / dt))
+
+
+# -- parsing ------------------------------------------------------------------------------------
+
+
+class _Events(BaseModel):
+    events: list[Event]
+
+
+def parse_event(event: Event | Mapping[str, Any]) -> Event:
+    """An :class:`Event` from a dict (TOML/JSON types); errors as one :class:`EventError` line."""
+    if isinstance(event, Event):
+        return event
+    try:
+        return _Events.model_validate({"events": [dict(event)]}).events[0]
+    except ValidationError as exc:
+        msg = format_error(exc, {"events": [dict(event)]})
+        raise EventError(msg.replace("events[0]", "event", 1)) from None
+
+
+# -- structural changes (pure) ------------------------------------------------------------------
+
+
+def _rows(state: SwarmState, ids: Iterable[int]) -> np.ndarray:
+    """Row of each id (ids are increasing: rows are appended, never reordered)."""
+    want = np.asarray(list(ids), dtype=np.int64).reshape(-1)
+    rows = np.searchsorted(state.ids, want)
+    bad = (rows >= state.n) | (state.ids[np.minimum(rows, state.n - 1)] != want)
+    if state.n == 0 or bad.any():
+        unknown = int(want[bad][0]) if state.n else int(want[0])
+        known = f"ids are {int(state.ids[0])} to {int(state.ids[-1])}" if state.n else "none"
+        raise EventError(f"remove: unknown robot id {unknown}; {known}")
+    return rows
+
+
+def remove_robots(state: SwarmState, ids: Iterable[int]) -> SwarmState:
+    """The robots ``ids`` marked lost; their rows stay (frozen by the engine)."""
+    rows = _rows(state, ids)
+    dead = rows[~state.alive[rows]]
+    if dead.size:
+        raise EventError(f"remove: robot {int(state.ids[dead[0]])} is already removed")
+    alive = state.alive.copy()
+    alive[rows] = False
+    return replace(state, alive=alive)
+
+
+def add_robots(state: SwarmState, x_new: np.ndarray) -> SwarmState:
+    """``x_new`` (m, k) appended as live robots with ids ``next_id`` … ``next_id + m − 1``."""
+    x_new = np.asarray(x_new, dtype=np.float64)
+    m = x_new.shape[0]
+    if x_new.ndim != 2 or x_new.shape[1] != state.x.shape[1]:
+        raise EventError(f"add: state rows must be (m, {state.x.shape[1]}), got {x_new.shape}")
+    return replace(
+        state,
+        ids=np.concatenate([state.ids, np.arange(state.next_id, state.next_id + m)]),
+        alive=np.concatenate([state.alive, np.ones(m, dtype=bool)]),
+        x=np.concatenate([state.x, x_new], axis=0),
+        next_id=state.next_id + m,
+    )
+
+
+def addition_state(model: Model, add: Addition, rng: np.random.Generator) -> np.ndarray:
+    """Vehicle state rows (m, k) at rest for an ``add`` table (``spawn`` draws from ``rng``)."""
+    if add.positions is not None:
+        pos = np.asarray(add.positions, dtype=np.float64)
+        head = np.zeros(pos.shape[0]) if add.headings is None else np.asarray(add.headings)
+    else:
+        spawn = add.spawn or Spawn()
+        pos = spawn_positions(spawn, add.n, rng)
+        head = spawn_headings(spawn.heading, add.n, rng)
+    return model.vehicle.initial_state(pos, np.asarray(head, dtype=np.float64))
+
+
+def scatter_robots(state: SwarmState, radius: float, rng: np.random.Generator) -> SwarmState:
+    """Each live robot moved by an offset uniform in a disc of ``radius`` ft (in row order)."""
+    live = np.flatnonzero(state.alive)
+    r = radius * np.sqrt(rng.random(live.size))
+    th = rng.uniform(-np.pi, np.pi, live.size)
+    x = state.x.copy()
+    x[live, 0] += r * np.cos(th)
+    x[live, 1] += r * np.sin(th)
+    return replace(state, x=x)
+
+
+# -- parameter changes --------------------------------------------------------------------------
+
+
+def base_params(scenario: Scenario) -> Scenario:
+    """The scenario's parameters at t = 0 (the scenario without its events)."""
+    return scenario.model_copy(update={"events": []})
+
+
+def updated_params(params: Scenario, updates: Mapping[str, Any]) -> Scenario:
+    """``params`` with a ``set`` table applied, re-validated as a whole scenario."""
+    flat = flatten_updates(updates)
+    if not flat:
+        raise EventError("set: nothing to set")
+    for key in flat:
+        problem = set_key_problem(key)
+        if problem is not None:
+            raise EventError(f"set: {problem}")
+    data = params.to_dict()
+    data.pop("events", None)
+    try:
+        return validate(apply_updates(data, flat))
+    except ScenarioError as exc:
+        raise EventError(f"set: {exc}") from None
+
+
+def rebuild_model(
+    old_params: Scenario, old_model: Model, new_params: Scenario, t: float, keys: Iterable[str]
+) -> Model:
+    """The model of ``new_params`` for a change at ``t`` s that set ``keys``.
+
+    The reference keeps its timing: with the waypoints unchanged the centre keeps its arc length
+    along the path (and continues at the new speed); new waypoints (or a new path) start at
+    ``t`` + ``path.start``.
+    """
+    model = build_model(new_params)
+    new_ref = model.reference
+    if not isinstance(new_ref, PathReference) or new_params.path is None:
+        return model
+    old_ref = old_model.reference
+    touched = any(k == "path" or k.startswith("path.") for k in keys)
+    if isinstance(old_ref, PathReference) and old_params.path is not None:
+        if not touched:
+            start = old_ref.start
+        elif new_params.path.waypoints == old_params.path.waypoints:
+            s = min(old_ref.speed * max(0.0, t - old_ref.start), old_ref.length)
+            start = t - s / new_ref.speed if s > 0.0 else old_ref.start
+        else:
+            start = t + new_params.path.start
+    else:
+        start = t + new_params.path.start
+    return replace(model, reference=replace(new_ref, start=start))
+
+
+# -- the Simulation hooks -----------------------------------------------------------------------
+
+
+def apply_event(sim: Simulation, event: Event | Mapping[str, Any]) -> None:
+    """Apply ``event`` to ``sim`` now (between steps): remove, add, scatter, then set."""
+    e = parse_event(event)
+    rng_state = sim.rng.bit_generator.state
+    try:  # all or nothing: a failing action leaves the state, the model and the rng as they were
+        state = sim.state
+        if e.remove is not None:
+            state = remove_robots(state, e.remove)
+        if e.add is not None:
+            state = add_robots(state, addition_state(sim.model, e.add, sim.rng))
+        if e.scatter is not None:
+            state = scatter_robots(state, e.scatter.radius, sim.rng)
+        params, model = sim.params, sim.model
+        if e.set is not None:
+            params = updated_params(sim.params, e.set)
+            model = rebuild_model(sim.params, sim.model, params, sim.t, flatten_updates(e.set))
+    except Exception:
+        sim.rng.bit_generator.state = rng_state
+        raise
+    sim.state, sim.params, sim.model = state, params, model
+
+
+def replay_model(sim: Simulation, events: Iterable[Event]) -> None:
+    """Rebuild ``sim.params`` and ``sim.model`` from the parameter changes of ``events`` (already
+    applied, in order), as after a checkpoint restore; ``sim.state`` is not touched."""
+    params = base_params(sim.scenario)
+    model = build_model(params)
+    for e in events:
+        if e.set is not None:
+            t = event_step(e.at, params.dt) * params.dt
+            new = updated_params(params, e.set)
+            model = rebuild_model(params, model, new, t, flatten_updates(e.set))
+            params = new
+    sim.params, sim.model = params, model
+
+
+def scenario_timeline(scenario: Scenario) -> list[tuple[float, Event, Scenario]]:
+    """(applied time s, event, parameters after it) for each event of ``scenario`` in order."""
+    params = base_params(scenario)
+    out = []
+    for e in sorted(scenario.events, key=lambda ev: ev.at):
+        if e.set is not None:
+            params = updated_params(params, e.set)
+        out.append((event_step(e.at, scenario.dt) * scenario.dt, e, params))
+    return out

@@ -1,0 +1,264 @@
+"""Recovery after events: pure functions over a recording and the list of events.
+
+For each event (a loss, an addition, a scatter, a parameter change) the recording is measured
+against the formation in force after it (its own ring radius r* where S_in = S_out, its own
+band shape), frame by frame, up to the next event:
+
+- band error: RMS over the live robots of ρ − r*, ρ the band radius of
+  :func:`swarmfield.fields.formation.formation_radius` in the formation frame;
+- gap ratio: largest / smallest gap between neighbours along the band, measured in arc length
+  (on a circle, the ratio of angular gaps; on an ellipse, even spacing reads 1 too);
+- min separation: the least distance between two live robots (exact nearest neighbours).
+
+The formation is *back within tolerance* at the first frame after which, until the next event,
+every frame has band error ≤ ``band_tol`` ft and gap ratio < ``ratio_tol``; the recovery time is
+that frame's time minus the event's. Peak errors and the min separation are taken over the
+transition (from the event to recovery, or to the next event when it does not recover).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.spatial import cKDTree
+
+from swarmfield.events import base_params, event_step, updated_params
+from swarmfield.fields.formation import FormationParams, formation_radius, to_frame
+from swarmfield.fields.formation import ring_radius as band_ring_radius
+from swarmfield.scenario.build import build_formation
+from swarmfield.scenario.schema import Event, Scenario
+
+#: Default tolerances: band error (ft) and largest/smallest gap.
+BAND_TOL_FT = 0.6
+RATIO_TOL = 1.5
+
+
+# -- per frame ----------------------------------------------------------------------------------
+
+
+def band_coordinate(local: np.ndarray, params: FormationParams) -> np.ndarray:
+    """Arc length along the band, as a fraction of its perimeter in [0, 1), of each robot at
+    frame-local offsets ``local`` (n, 2) (the band point on the robot's scaled bearing)."""
+    w = np.asarray(params.widths[:2], dtype=np.float64)
+    s = np.sqrt(w / w.min())  # scaled coordinates: the band ρ = r* is a circle there
+    theta = np.arctan2(local[:, 1] * s[1], local[:, 0] * s[0])
+    grid = np.linspace(-np.pi, np.pi, 1025)
+    speed = np.hypot(np.sin(grid) / s[0], np.cos(grid) / s[1])  # |d(band point)/dθ| / r*
+    arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+    return np.interp(theta, grid, arc / arc[-1]) % 1.0
+
+
+def gap_ratio(coord: np.ndarray) -> float:
+    """Largest / smallest gap between consecutive band coordinates (fractions of a turn).
+
+    1 for even spacing; inf when two robots share a bearing; nan for fewer than 2 robots.
+    """
+    c = np.sort(np.asarray(coord, dtype=np.float64) % 1.0)
+    if c.size < 2:
+        return float("nan")
+    gaps = np.diff(np.concatenate([c, [c[0] + 1.0]]))
+    small = gaps.min()
+    return float(gaps.max() / small) if small > 0 else float("inf")
+
+
+def min_separation(xy: np.ndarray) -> float:
+    """Least distance (ft) between two of the points ``xy`` (n, 2); inf for n < 2."""
+    if xy.shape[0] < 2:
+        return float("inf")
+    d, _ = cKDTree(xy).query(xy, k=2)
+    return float(d[:, 1].min())
+
+
+def frame_recovery(
+    xy: np.ndarray, center: np.ndarray, heading: float, params: FormationParams, target: float
+) -> dict[str, float]:
+    """Band error, mean radius, gap ratio and min separation of live robots at ``xy`` (n, 2)."""
+    n = xy.shape[0]
+    out = {"alive_count": float(n), "ring_radius_target_ft": target}
+    if n == 0:
+        out.update(
+            radius_mean_ft=np.nan, band_error_ft=np.nan, gap_ratio=np.nan, min_separation_ft=np.inf
+        )
+        return out
+    local = to_frame(xy - center, heading)
+    rho = formation_radius(local, params)
+    out["radius_mean_ft"] = float(rho.mean())
+    out["band_error_ft"] = float(np.sqrt(np.mean((rho - target) ** 2)))
+    out["gap_ratio"] = gap_ratio(band_coordinate(local, params))
+    out["min_separation_ft"] = min_separation(xy)
+    return out
+
+
+# -- the event timeline -------------------------------------------------------------------------
+
+
+def timeline(
+    scenario: Scenario, events: Sequence[Event] | None = None
+) -> list[tuple[float, Event, Scenario]]:
+    """(time applied s, event, parameters after it) for each event, in time order.
+
+    ``events`` defaults to ``scenario.events``; pass :attr:`Simulation.history` for events
+    applied from a script. The time applied is the first step at or after ``at``.
+    """
+    evs = sorted(scenario.events if events is None else events, key=lambda e: e.at)
+    params = base_params(scenario)
+    out = []
+    for e in evs:
+        if e.set is not None:
+            params = updated_params(params, e.set)
+        out.append((event_step(e.at, scenario.dt) * scenario.dt, e, params))
+    return out
+
+
+def event_times(scenario: Scenario, events: Sequence[Event] | None = None) -> list[float]:
+    """When each event was applied (s), in time order: for marking plots."""
+    return [t for t, _, _ in timeline(scenario, events)]
+
+
+def event_kind(event: Event) -> str:
+    """``"remove"``, ``"add"``, ``"scatter"``, ``"set"`` or a ``+``-joined combination."""
+    parts = [k for k in ("remove", "add", "scatter", "set") if getattr(event, k) is not None]
+    return "+".join(parts)
+
+
+# -- over a recording ---------------------------------------------------------------------------
+
+
+def _frames(t: np.ndarray):
+    """(t, slice) per recorded instant of rows sorted by t."""
+    if t.size == 0:
+        return
+    cuts = np.flatnonzero(np.diff(t)) + 1
+    starts = np.concatenate([[0], cuts])
+    ends = np.concatenate([cuts, [t.size]])
+    for a, b in zip(starts, ends, strict=True):
+        yield float(t[a]), slice(int(a), int(b))
+
+
+def recovery_series(
+    traj_df: pd.DataFrame,
+    ref_df: pd.DataFrame,
+    scenario: Scenario,
+    *,
+    events: Sequence[Event] | None = None,
+) -> pd.DataFrame:
+    """:func:`frame_recovery` of every recorded frame against the formation then in force.
+
+    Index t (s); columns alive_count, ring_radius_target_ft, radius_mean_ft, band_error_ft,
+    gap_ratio, min_separation_ft and ``segment`` (index of the last event applied, −1 before).
+    """
+    traj = traj_df.sort_values(["t", "robot"], kind="stable")
+    tl = timeline(scenario, events)
+    starts = np.array([t for t, _, _ in tl], dtype=np.float64)
+    forms = [build_formation(base_params(scenario))] + [build_formation(p) for _, _, p in tl]
+    targets = [band_ring_radius(f) for f in forms]
+    ref = ref_df.drop_duplicates("t").set_index("t")
+    t_all = traj["t"].to_numpy()
+    x, y, alive = (traj[c].to_numpy() for c in ("x", "y", "alive"))
+    rows = []
+    for t, sl in _frames(t_all):
+        seg = int(np.searchsorted(starts, t + 1e-9, side="right"))  # 0 = before any event
+        r = ref.loc[t]
+        a = alive[sl].astype(bool)
+        m = frame_recovery(
+            np.stack([x[sl][a], y[sl][a]], axis=1),
+            np.array([r["center_x"], r["center_y"]], dtype=np.float64),
+            float(r["heading"]),
+            forms[seg],
+            targets[seg],
+        )
+        m["t"], m["segment"] = t, seg - 1
+        rows.append(m)
+    return pd.DataFrame(rows).set_index("t") if rows else pd.DataFrame()
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+def _nanmax(a: np.ndarray) -> float:
+    """Largest value ignoring nan (inf counts); nan when there is none."""
+    a = a[~np.isnan(a)]
+    return float(a.max()) if a.size else float("nan")
+
+
+def event_recovery(
+    series: pd.DataFrame,
+    t_event: float,
+    t_next: float,
+    *,
+    band_tol: float = BAND_TOL_FT,
+    ratio_tol: float = RATIO_TOL,
+) -> dict[str, Any]:
+    """Recovery of one event applied at ``t_event`` s, over frames before ``t_next`` s."""
+    t = series.index.to_numpy()
+    w = series[(t >= t_event - 1e-9) & (t < t_next - 1e-9)]
+    out: dict[str, Any] = {"at_s": t_event, "window_end_s": min(t_next, float(t[-1]))}
+    if w.empty:
+        out.update(recovered=False, recovery_time_s=None)
+        return out
+    ratio = w["gap_ratio"].fillna(1.0).to_numpy()  # fewer than two robots: nothing to space
+    band = w["band_error_ft"].fillna(0.0).to_numpy()  # no robot left: nothing to form
+    ok = (band <= band_tol) & (ratio < ratio_tol)
+    bad = np.flatnonzero(~ok)
+    recovered = bool(ok[-1])
+    k = 0 if bad.size == 0 else int(bad[-1]) + 1  # first frame of the final run within tolerance
+    tr = w.iloc[: k + 1] if recovered else w
+    err = tr["ring_radius_target_ft"].to_numpy()
+    out.update(
+        recovered=recovered,
+        recovery_time_s=round(float(w.index[k] - t_event), 6) if recovered else None,
+        alive_count=int(w["alive_count"].iloc[0]),
+        ring_radius_target_ft=float(err[0]),
+        peak_band_error_ft=_nanmax(tr["band_error_ft"].to_numpy()),
+        peak_radius_error_ft=_nanmax(np.abs(tr["radius_mean_ft"].to_numpy() - err)),
+        peak_gap_ratio=_nanmax(tr["gap_ratio"].to_numpy()),
+        min_separation_ft=_finite(float(tr["min_separation_ft"].min())),
+        final_band_error_ft=float(w["band_error_ft"].iloc[-1]),
+        final_radius_error_ft=float(w["radius_mean_ft"].iloc[-1] - err[-1]),
+        final_gap_ratio=float(w["gap_ratio"].iloc[-1]),
+    )
+    return {key: _finite(v) if isinstance(v, float) else v for key, v in out.items()}
+
+
+def recovery_metrics(
+    traj_df: pd.DataFrame,
+    ref_df: pd.DataFrame,
+    scenario: Scenario,
+    ring_radius: float | None = None,
+    *,
+    events: Sequence[Event] | None = None,
+    band_tol: float = BAND_TOL_FT,
+    ratio_tol: float = RATIO_TOL,
+) -> dict[str, Any]:
+    """The ``recovery`` entry of ``metrics.json``: one dict per event, in time order.
+
+    ``ring_radius`` is accepted for symmetry with :func:`swarmfield.metrics.summarize`; each
+    event is measured against the ring radius of the formation in force after it. Returns
+    ``{}`` for a scenario without events.
+    """
+    tl = timeline(scenario, events)
+    if not tl:
+        return {}
+    series = recovery_series(traj_df, ref_df, scenario, events=events)
+    if series.empty:
+        return {}
+    ends = [t for t, _, _ in tl[1:]] + [np.inf]
+    per_event = []
+    for k, ((t, e, _), t_next) in enumerate(zip(tl, ends, strict=True)):
+        row = {"index": k, "kind": event_kind(e)}
+        row.update(event_recovery(series, t, t_next, band_tol=band_tol, ratio_tol=ratio_tol))
+        per_event.append(row)
+    done = [r["recovery_time_s"] for r in per_event if r["recovered"]]
+    return {
+        "recovery": {
+            "band_tolerance_ft": band_tol,
+            "gap_ratio_tolerance": ratio_tol,
+            "all_recovered": all(r["recovered"] for r in per_event),
+            "max_recovery_time_s": max(done) if len(done) == len(per_event) else None,
+            "events": per_event,
+        }
+    }
