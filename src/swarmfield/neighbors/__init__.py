@@ -45,7 +45,8 @@ def get(name: str) -> Algorithm:
     except KeyError:
         close = difflib.get_close_matches(name, list(ALGORITHMS), n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"unknown algorithm {name!r} (known: {sorted(ALGORITHMS)}){hint}") from None
+        known = sorted(ALGORITHMS)
+        raise ValueError(f"unknown algorithm {name!r} (known: {known}){hint}") from None
 
 
 def avoidance(

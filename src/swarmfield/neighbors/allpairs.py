@@ -17,12 +17,13 @@ from swarmfield.neighbors.kernel import (
     SHAPES,
     BoolArray,
     FloatArray,
-    check_inputs,
+    active_ids,
+    check_arrays,
+    check_params,
+    coefficient,
     coincident_directions,
     cutoff_radius,
-    limiting,
     limiting_scalar,
-    shape_factor,
     shape_scalar,
 )
 
@@ -57,9 +58,9 @@ def avoidance(
     out : (N, d) field, Σ_j sign·S(ρ_ij)·g(ρ_ij)·e_ij; zero rows for inactive robots.
     nearest : (N,) distance (ft) to the nearest active neighbour within r_c (inf if none).
     """
-    p, ids = check_inputs(
-        pos, active, alpha=alpha, omega=omega, distance=distance, shape=shape, sign=sign, tol=tol
-    )
+    check_params(alpha, omega, distance, shape, sign, tol)
+    p, a = check_arrays(pos, active)
+    ids = active_ids(p, a)
     n, dim = p.shape
     out = np.zeros((n, dim))
     nearest = np.full(n, np.inf)
@@ -82,9 +83,8 @@ def avoidance(
         valid[np.arange(b), np.arange(start, stop)] = False  # no self-interaction
         coincident = valid & (r2 < COINCIDENT_R2)
         regular = valid & ~coincident
-        rho = np.sqrt(r2)
-        mag = np.where(regular, limiting(rho, alpha, distance) * shape_factor(rho, omega, shape), 0.0)
-        coef = sign * mag / np.where(regular, rho, 1.0)
+        coef = coefficient(np.where(regular, r2, 1.0), alpha, omega, distance, shape, sign)
+        coef[~regular] = 0.0
         block = np.stack([np.sum(coef * diff[k], axis=1) for k in range(dim)], axis=1)
         if s0g0 != 0.0 and coincident.any():
             ii, jj = np.nonzero(coincident)

@@ -14,12 +14,14 @@ printed, literal sign of eq. (10)–(11), which attracts. See docs/paper-notes.m
 rows (7), (9), (10)–(11).
 
 Coincident robots (ρ < ``COINCIDENT_RHO``) have no direction. They get a deterministic
-pseudo-random unit vector derived from the two robot ids only (:func:`coincident_direction`),
+pseudo-random unit vector derived from the two robot ids only (:func:`coincident_scalar`),
 antisymmetric (e_ij = −e_ji), with the magnitude S(0)·g(0). With shape "gradient" g(0) = 0, so
 coincident robots do not push each other at all (the "zero at contact" of ERRATA (10)–(11)).
 
 The scalar functions here are plain Python on :mod:`math`; :mod:`.celllist` compiles them with
-numba, so the compiled and the numpy paths evaluate the same formulas in the same order.
+numba, and each has a numpy twin that performs the same operations in the same order
+(:func:`coefficient_scalar` / :func:`coefficient`, …), so the compiled and the numpy paths
+differ only by the rounding of exp and by summation order.
 """
 
 from __future__ import annotations
@@ -58,6 +60,24 @@ def shape_scalar(rho: float, omega: float, shape_code: int) -> float:
     if shape_code == 0:
         return 1.0
     return 2.0 * omega * rho * math.exp(-omega * rho * rho)
+
+
+def coefficient_scalar(
+    r2: float, alpha: float, omega: float, distance: float, shape_code: int, sign: float
+) -> float:
+    """sign·S(ρ)·g(ρ)/ρ at ρ = √r2 > 0: the factor multiplying p_i − p_j in eq. (11).
+
+    One exponential and one division for "unit"; for "gradient" g/ρ = 2ω·e^(−ωρ²) needs no
+    division by ρ. Same value as ``sign * limiting_scalar(ρ) * shape_scalar(ρ) / ρ`` to a few
+    ulps.
+    """
+    rho = math.sqrt(r2)
+    z = alpha * (rho - distance)
+    e = math.exp(-abs(z))
+    num = e if z > 0.0 else 1.0
+    if shape_code == 0:
+        return sign * num / ((1.0 + e) * rho)
+    return sign * num * (2.0 * omega * math.exp(-omega * r2)) / (1.0 + e)
 
 
 def coincident_scalar(i: int, j: int, dim: int) -> tuple[float, float, float]:
@@ -106,6 +126,21 @@ def shape_factor(rho: ArrayLike, omega: float, shape: str) -> FloatArray:
         return np.ones_like(r)
     with np.errstate(under="ignore"):
         return 2.0 * omega * r * np.exp(-omega * r * r)
+
+
+def coefficient(
+    r2: ArrayLike, alpha: float, omega: float, distance: float, shape: str, sign: float
+) -> FloatArray:
+    """:func:`coefficient_scalar` on an array of squared distances (ft², all > 0)."""
+    r2 = np.asarray(r2, dtype=np.float64)
+    rho = np.sqrt(r2)
+    z = alpha * (rho - distance)
+    with np.errstate(under="ignore"):
+        e = np.exp(-np.abs(z))
+        num = np.where(z > 0.0, e, 1.0)
+        if SHAPES[shape] == 0:
+            return sign * num / ((1.0 + e) * rho)
+        return sign * num * (2.0 * omega * np.exp(-omega * r2)) / (1.0 + e)
 
 
 def coincident_directions(i: IntArray, j: IntArray, dim: int) -> FloatArray:
@@ -241,33 +276,40 @@ def _check_scalars(alpha: float, omega: float, distance: float, shape: str, tol:
         raise ValueError(f"tol must be in [0, 1), got {tol}")
 
 
-def check_inputs(
-    pos: ArrayLike,
-    active: ArrayLike | None,
-    *,
-    alpha: float,
-    omega: float,
-    distance: float,
-    shape: str,
-    sign: float,
-    tol: float,
-) -> tuple[FloatArray, IntArray]:
-    """Validate the common arguments; return positions (N, d) float64 and the active ids."""
+def check_params(
+    alpha: float, omega: float, distance: float, shape: str, sign: float, tol: float
+) -> None:
+    """Validate the scalar parameters shared by all algorithms (raises ValueError)."""
     _check_scalars(alpha, omega, distance, shape, tol)
     if sign not in (1.0, -1.0):
         raise ValueError(f"sign must be +1.0 (away) or -1.0 (literal, toward), got {sign}")
+
+
+def check_arrays(pos: ArrayLike, active: ArrayLike | None) -> tuple[FloatArray, BoolArray]:
+    """Positions as C-contiguous float64 (N, d), d ∈ {2, 3}, and the active mask (N,) bool.
+
+    ``active=None`` means all robots are active. Positions are not checked here (see
+    :func:`active_ids`): inactive rows may hold anything, NaN included.
+    """
     p = np.ascontiguousarray(pos, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] not in (2, 3):
         raise ValueError(f"pos must have shape (N, 2) or (N, 3), got {p.shape}")
     if active is None:
-        a = np.ones(p.shape[0], dtype=bool)
-    else:
-        a = np.asarray(active)
-        if a.shape != (p.shape[0],):
-            raise ValueError(f"active must have shape ({p.shape[0]},), got {a.shape}")
-        if a.dtype != np.bool_:
-            raise ValueError(f"active must be boolean, got dtype {a.dtype}")
+        return p, np.ones(p.shape[0], dtype=np.bool_)
+    a = np.ascontiguousarray(active)
+    if a.shape != (p.shape[0],):
+        raise ValueError(f"active must have shape ({p.shape[0]},), got {a.shape}")
+    if a.dtype != np.bool_:
+        raise ValueError(f"active must be boolean, got dtype {a.dtype}")
+    return p, a
+
+
+POSITION_ERROR = f"active positions must be finite with |coordinate| <= {MAX_COORD:g} ft"
+
+
+def active_ids(p: FloatArray, a: BoolArray) -> IntArray:
+    """Ids of the active robots; raises ValueError if one of them has a bad position."""
     ids = np.flatnonzero(a).astype(np.int64)
     if ids.size and not np.all(np.abs(p[ids]) <= MAX_COORD):
-        raise ValueError(f"active positions must be finite with |coordinate| <= {MAX_COORD:g} ft")
-    return p, ids
+        raise ValueError(POSITION_ERROR)
+    return ids
