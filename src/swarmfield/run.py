@@ -8,12 +8,20 @@ Output layout of ``swarmfield run --out DIR`` (a promise to users; later version
 - ``metrics.json``   summary metrics, each named with its unit
 - ``formation.png``  a Fig. 4-style plot
 - ``manifest.json``, ``checkpoint/``  what is committed, and the state to resume from
+
+Reliability (see docs/reliability.md): the scenario is validated and the model built before the
+directory is touched; every file is written atomically; after SIGKILL at any moment the
+manifest names only complete chunks and a checkpoint that exists; ``run(resume=True)``
+continues from that checkpoint and writes bitwise the same trajectory as an uninterrupted run.
+SIGINT or SIGTERM commits the current chunk, writes metrics for what ran and raises
+:class:`RunInterrupted`; a second one stops at once (committed data stays intact). A state
+that becomes non-finite stops the run with :class:`~swarmfield.simulation.NonFiniteStateError`
+naming the robot, the time and the term, after committing the frames recorded before it.
 """
 
 from __future__ import annotations
 
-import io
-import json
+import os
 import signal
 import time
 from collections.abc import Callable
@@ -25,32 +33,50 @@ import tomli_w
 
 from swarmfield import engine
 from swarmfield.engine import SwarmState
-from swarmfield.record.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
-from swarmfield.record.recorder import MANIFEST, Recorder, read_manifest
+from swarmfield.record import checkpoint as ckpt
+from swarmfield.record.atomic import DiskFullError, atomic_write_json, atomic_write_text
+from swarmfield.record.recorder import (
+    MANIFEST,
+    ManifestError,
+    Recorder,
+    new_manifest,
+    read_manifest,
+    verify,
+)
 from swarmfield.result import Result
 from swarmfield.scenario.load import ScenarioError, load_scenario
 from swarmfield.scenario.schema import Scenario
-from swarmfield.simulation import Simulation
+from swarmfield.simulation import NonFiniteStateError, Simulation
 
-CHECKPOINT_DIR = "checkpoint"
+CHECKPOINT_DIR = ckpt.CHECKPOINT_DIR
+#: Exit status a shell reports for a process stopped by each signal we catch.
+EXIT_STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """The run was stopped by SIGINT after committing what it had; carries the Result."""
+    """The run was stopped by SIGINT (or SIGTERM) after committing what it had."""
 
-    def __init__(self, result: Result) -> None:
+    def __init__(self, result: Result, signum: int = signal.SIGINT) -> None:
         super().__init__("interrupted")
         self.result = result
+        self.signum = int(signum)
+
+    @property
+    def exit_status(self) -> int:
+        """130 for SIGINT, 143 for SIGTERM (the shell convention 128 + signal)."""
+        return EXIT_STATUS.get(signal.Signals(self.signum), 128 + self.signum)
 
 
 class OutputDirError(ScenarioError):
-    """The output directory cannot be used (not empty and not a swarmfield run)."""
+    """The output directory cannot be used (not empty and not a swarmfield run, …)."""
 
 
 def is_run_dir(path: Path) -> bool:
     """True when ``path`` holds a swarmfield run (it has our manifest)."""
-    m = read_manifest(path) if (path / MANIFEST).is_file() else None
-    return bool(m and str(m.get("format", "")).startswith("swarmfield-run/"))
+    try:
+        return read_manifest(path) is not None
+    except ManifestError:
+        return False
 
 
 def prepare_out_dir(out: Path, *, force: bool) -> None:
@@ -63,61 +89,72 @@ def prepare_out_dir(out: Path, *, force: bool) -> None:
                 f"--out {out}: directory is not empty and is not a swarmfield run; "
                 "use --force to write into it"
             )
-        _clear_run_files(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputDirError(f"--out {out}: cannot create it ({exc.strerror or exc})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise OutputDirError(f"--out {out}: not writable")
+    _clear_run_files(out)
 
 
 def _clear_run_files(out: Path) -> None:
     """Remove what a previous run wrote (only our own names; nothing else is touched)."""
-    for sub in ("trajectory", "reference", CHECKPOINT_DIR):
+    for sub, pattern in (
+        ("trajectory", "part-"),
+        ("reference", "part-"),
+        (CHECKPOINT_DIR, "step-"),
+    ):
         d = out / sub
         if d.is_dir():
             for f in d.iterdir():
-                if f.is_file() and (f.suffix in (".parquet", ".npz", ".tmp")):
+                ours = f.name.startswith(pattern) and f.suffix in (".parquet", ".npz")
+                if f.is_file() and (ours or (f.name.startswith(".") and f.suffix == ".tmp")):
                     f.unlink()
-    for name in (MANIFEST, "metrics.json", "scenario.toml"):
+    for name in (MANIFEST, "metrics.json", "scenario.toml", "formation.png"):
         (out / name).unlink(missing_ok=True)
 
 
 # -- checkpoints ----------------------------------------------------------------------------
 
 
-def save_checkpoint(out: Path, sim: Simulation) -> str:
-    """Write the full state (RNG included) atomically; keep only the newest. Returns its name."""
-    d = out / CHECKPOINT_DIR
-    d.mkdir(exist_ok=True)
-    s = sim.state
-    name = f"{CHECKPOINT_DIR}/step-{s.step:010d}.npz"
-    buf = io.BytesIO()
-    np.savez(
-        buf,
-        step=np.int64(s.step),
-        ids=s.ids,
-        alive=s.alive,
-        x=s.x,
-        next_id=np.int64(s.next_id),
-        event_index=np.int64(sim.event_index),
-        rng=np.array(json.dumps(sim.rng.bit_generator.state)),
-    )
-    atomic_write_bytes(out / name, buf.getvalue())
-    for old in d.glob("step-*.npz"):
-        if f"{CHECKPOINT_DIR}/{old.name}" != name:
-            old.unlink(missing_ok=True)
-    return name
+def save_checkpoint(out: Path, sim: Simulation) -> dict[str, Any]:
+    """Write the full state (RNG included) atomically; return its manifest entry."""
+    return ckpt.save(out, sim)
 
 
-def load_checkpoint(out: Path, name: str, sim: Simulation) -> None:
+def load_checkpoint(out: Path, entry: dict[str, Any] | str, sim: Simulation) -> None:
     """Restore ``sim``'s state and RNG from a checkpoint (no pickle is ever loaded)."""
-    with np.load(out / name, allow_pickle=False) as z:
-        sim.state = SwarmState(
-            step=int(z["step"]),
-            ids=z["ids"].astype(np.int64),
-            alive=z["alive"].astype(bool),
-            x=z["x"].astype(np.float64),
-            next_id=int(z["next_id"]),
-        )
-        sim.rng.bit_generator.state = json.loads(str(z["rng"]))
-        sim.restore_events(int(z["event_index"]))
+    ckpt.load(out, {"file": entry} if isinstance(entry, str) else entry, sim)
+
+
+# -- signals --------------------------------------------------------------------------------
+
+
+class _Stop:
+    """SIGINT/SIGTERM handlers for the duration of a run: the first sets a flag (the loop
+    commits and stops), the second raises KeyboardInterrupt at once."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self) -> _Stop:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not in the main thread: the signals are not ours to catch
+                break
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
 
 
 # -- the loop -------------------------------------------------------------------------------
@@ -140,6 +177,13 @@ def _record(rec: Recorder, sim: Simulation, state: SwarmState, diag: engine.Diag
     )
 
 
+def _committed(out: Path, rec: Recorder) -> str:
+    m = rec.manifest
+    entries = m["datasets"]["trajectory"]
+    upto = f" up to t = {entries[-1]['t_last']:.6g} s" if entries else ""
+    return f"the {m['frames']} frames committed{upto} are intact in {out}"
+
+
 def run(
     scenario: Scenario | str | Path | dict[str, Any] | None = None,
     out: str | Path | None = None,
@@ -156,91 +200,161 @@ def run(
     checkpoint and produces the same trajectory, bit for bit, as an uninterrupted run.
     SIGINT commits the current chunk, writes metrics for what ran and raises
     :class:`RunInterrupted`.
+
+    Raises
+    ------
+    ScenarioError
+        Invalid scenario or override, or an unusable ``out`` (:class:`OutputDirError`);
+        raised before anything is written.
+    NonFiniteStateError
+        The state became NaN or infinite; committed frames and metrics for them are kept.
+    DiskFullError
+        No space left; every chunk committed before is intact (``resume=True`` continues).
     """
     if out is None:
         import tempfile
 
         out = tempfile.mkdtemp(prefix="swarmfield-")
     out = Path(out)
-    skip: int | None = None
     if resume:
+        if scenario is not None or overrides:
+            raise ScenarioError("resume: takes no scenario or overrides; it reuses the run's")
         sim, manifest = _resume(out)
-        if manifest is not None and manifest.get("complete"):
-            return Result(out)
-        skip = sim.state.step if manifest is not None else None
+        if manifest.get("complete"):
+            result = Result(out)
+            if not (out / "metrics.json").is_file():  # stopped between commit and metrics
+                result.write_metrics(extra={"complete": True})
+            if plots and not (out / "formation.png").is_file():
+                result.write_plots()
+            return result
     else:
         sc = load_scenario(scenario, overrides=overrides)
+        sim = Simulation(sc)  # builds the model: every check runs before the disk is touched
         prepare_out_dir(out, force=force)
-        atomic_write_text(out / "scenario.toml", tomli_w.dumps(sc.to_dict()))
-        sim = Simulation(sc)
-        manifest = None
+        manifest = new_manifest()
+        atomic_write_json(out / MANIFEST, manifest)
+        atomic_write_text(out / "scenario.toml", tomli_w.dumps(sim.scenario.to_dict()))
     sc = sim.scenario
-    recorder = Recorder(
+    rec = Recorder(
         out,
         chunk_frames=sc.record.chunk_frames,
-        checkpoint=lambda step: save_checkpoint(out, sim),
+        checkpoint=lambda: save_checkpoint(out, sim),
         manifest=manifest,
     )
-    stride = sc.record_stride
-    total = sc.steps
-
-    stop = {"flag": False}
-    previous = None
-    try:
-        previous = signal.signal(signal.SIGINT, lambda *_: stop.__setitem__("flag", True))
-    except ValueError:  # not in the main thread: no handler, Ctrl-C is not ours to catch
-        previous = None
-
     started = time.perf_counter()
-    interrupted = False
-    try:
-        while sim.state.step < total:
-            sim.apply_due_events()
-            state = sim.state
-            diag = sim.advance()
-            if state.step % stride == 0 and state.step != skip:
-                _record(recorder, sim, state, diag)
-            if progress is not None and sim.state.step % 100 == 0:
-                progress(sim.t, total * sc.dt)
-            if stop["flag"]:
-                interrupted = True
-                break
-        if not interrupted and sim.state.step % stride == 0 and sim.state.step != skip:
-            _, diag = sim.evaluate()
-            _record(recorder, sim, sim.state, diag)
-        recorder.close(complete=not interrupted)
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
-    wall = time.perf_counter() - started
-
-    result = Result(out)
-    result.write_metrics(extra={"wall_time_s": wall, "complete": not interrupted})
-    if plots:
-        result.write_plots()
-    if interrupted:
-        raise RunInterrupted(result)
+    with _Stop() as stop:
+        try:
+            failure = _loop(sim, rec, stop, progress)
+            done = failure is None and stop.signum is None
+            rec.close(complete=done)
+            result = Result(out)
+            status = "complete" if done else ("error" if failure else "interrupted")
+            extra: dict[str, Any] = {
+                "wall_time_s": time.perf_counter() - started,
+                "complete": done,
+                "status": status,
+            }
+            if failure is not None:
+                extra["error"] = str(failure)
+            if rec.manifest["frames"]:
+                try:
+                    result.write_metrics(extra=extra)
+                    if plots:
+                        result.write_plots()
+                except DiskFullError:
+                    raise
+                except Exception:
+                    if done:
+                        raise
+                    # Metrics of a partial run are a courtesy; the stop reason matters more.
+                    (out / "metrics.json").unlink(missing_ok=True)
+        except DiskFullError as exc:
+            raise DiskFullError(
+                f"{exc.message}; {_committed(out, rec)}; free space, then "
+                f"`swarmfield run --resume {out}`",
+                exc.filename,
+            ) from exc
+    if failure is not None:
+        err = NonFiniteStateError(f"{failure}; run stopped, {_committed(out, rec)}")
+        err.result = result  # type: ignore[attr-defined]
+        raise err from failure
+    if stop.signum is not None:
+        raise RunInterrupted(result, stop.signum)
     return result
 
 
-def _resume(out: Path) -> tuple[Simulation, dict[str, Any] | None]:
-    manifest = read_manifest(out)
-    if manifest is None or not (out / "scenario.toml").is_file():
+def _loop(
+    sim: Simulation,
+    rec: Recorder,
+    stop: _Stop,
+    progress: Callable[[float, float], None] | None,
+) -> NonFiniteStateError | None:
+    """Step to the end (or until a signal), recording every stride-th state once."""
+    sc = sim.scenario
+    stride = sc.record_stride
+    total = sc.steps
+    try:
+        while sim.state.step < total and stop.signum is None:
+            sim.apply_due_events()
+            state = sim.state
+            diag = sim.advance()
+            if state.step % stride == 0 and rec.wants(state.step):
+                _record(rec, sim, state, diag)
+            if progress is not None and sim.state.step % 100 == 0:
+                progress(sim.t, total * sc.dt)
+        end = sim.state.step
+        if stop.signum is None and end % stride == 0 and rec.wants(end):
+            _, diag = sim.evaluate()
+            _record(rec, sim, sim.state, diag)
+    except NonFiniteStateError as exc:
+        # The state before the failed step is finite: record it if it is due, so that the
+        # recording runs up to the last finite state.
+        end = sim.state.step
+        if end % stride == 0 and rec.wants(end):
+            with np.errstate(all="ignore"):
+                _, diag = sim.evaluate()
+            _record(rec, sim, sim.state, diag)
+        return exc
+    return None
+
+
+def _resume(out: Path) -> tuple[Simulation, dict[str, Any]]:
+    """The Simulation restored from ``out``'s checkpoint and the manifest to continue."""
+    try:
+        manifest = read_manifest(out)
+    except ManifestError as exc:
+        raise OutputDirError(f"--resume {out}: {exc}") from None
+    if manifest is None:
         raise OutputDirError(f"--resume {out}: not a swarmfield run (no manifest.json)")
+    if not (out / "scenario.toml").is_file():
+        raise OutputDirError(
+            f"--resume {out}: the run stopped before it wrote scenario.toml; nothing to resume, "
+            "run it again with --out"
+        )
+    problems = verify(out)
+    if problems:
+        raise OutputDirError(
+            f"--resume {out}: {problems[0]}; the run directory was changed outside swarmfield"
+        )
     sim = Simulation(out / "scenario.toml")
-    ck = manifest.get("checkpoint")
     named = {e["file"] for entries in manifest["datasets"].values() for e in entries}
-    for sub in ("trajectory", "reference"):  # drop anything the manifest does not name
-        for f in (out / sub).glob("*"):
-            if f.is_file() and f"{sub}/{f.name}" not in named:
-                f.unlink()
+    for sub in ("trajectory", "reference"):  # drop what the manifest does not name
+        d = out / sub
+        if d.is_dir():
+            for f in d.iterdir():
+                if f.is_file() and f"{sub}/{f.name}" not in named:
+                    f.unlink()
+    ck = manifest.get("checkpoint")
+    ckpt.prune(out, keep=None if ck is None else ck["file"])
     if manifest.get("complete"):
         return sim, manifest
     (out / "metrics.json").unlink(missing_ok=True)
     if ck is None:
-        # Nothing was committed: start over, same scenario.
-        return sim, None
-    load_checkpoint(out, ck["file"], sim)
-    manifest["complete"] = False
-    atomic_write_json(out / MANIFEST, manifest)
+        if named:
+            raise OutputDirError(f"--resume {out}: chunks are committed but no checkpoint is")
+        return sim, new_manifest()  # nothing committed yet: start over, same scenario
+    try:
+        load_checkpoint(out, ck, sim)
+    except ckpt.CheckpointError as exc:
+        raise OutputDirError(f"--resume {out}: {exc}") from None
     return sim, manifest

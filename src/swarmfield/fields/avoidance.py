@@ -108,6 +108,8 @@ def _literal_pairs(
             vec = -vec
         w = s_avoid(rho, params.alpha, params.distance)
         w[self_mask] = 0.0
+        # A pair far apart has S_avoid = 0 while the printed f_N may overflow: 0·inf is no force.
+        vec = np.where((w > 0.0)[:, :, None], vec, 0.0)
         out[idx[start : start + rows.shape[0]]] = np.einsum("bm,bmk->bk", w, vec)
         rho[self_mask] = np.inf
         nearest[idx[start : start + rows.shape[0]]] = rho.min(axis=1) if rho.shape[1] else np.inf

@@ -10,20 +10,35 @@ A chunk is written aside and renamed into place when complete (:mod:`swarmfield.
 the manifest is rewritten atomically after each chunk, so after a crash at any moment every
 chunk named in the manifest is complete and matches its checksum. Memory is bounded by one
 chunk (``chunk_frames`` frames or ``chunk_rows`` rows, whichever comes first).
+
+Commit order of a chunk: trajectory file, reference file, checkpoint, manifest (the commit
+point), then the previous checkpoint is removed. A crash before the manifest is rewritten can
+leave one complete, correct chunk that the manifest does not name yet; ``run --resume``
+deletes it and writes it again. :func:`committed_files` and :func:`content_hash` read only
+what the manifest names.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-from swarmfield.record.atomic import atomic_write, atomic_write_json, sha256_file
+from swarmfield.record import checkpoint as ckpt
+from swarmfield.record.atomic import (
+    atomic_write_bytes,
+    atomic_write_json,
+    sha256_bytes,
+    sha256_file,
+)
 
 FORMAT = "swarmfield-run/1"
 MANIFEST = "manifest.json"
@@ -56,12 +71,45 @@ REFERENCE_SCHEMA = pa.schema(
 )
 
 
+class ManifestError(ValueError):
+    """A manifest.json that is not a swarmfield run's (unreadable or of another format)."""
+
+
 def read_manifest(run_dir: str | Path) -> dict[str, Any] | None:
-    """The run's manifest, or None when there is none."""
+    """The run's manifest, or None when there is none. Raises :class:`ManifestError` for a
+    file that is not a swarmfield manifest."""
     p = Path(run_dir) / MANIFEST
     if not p.is_file():
         return None
-    return json.loads(p.read_text(encoding="utf-8"))
+    try:
+        m = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ManifestError(f"{p}: not a readable manifest ({exc.__class__.__name__})") from None
+    if not isinstance(m, dict) or not str(m.get("format", "")).startswith("swarmfield-run/"):
+        raise ManifestError(f"{p}: not a swarmfield run manifest")
+    _check_names(p, m)
+    return m
+
+
+_CHUNK_NAME = re.compile(r"^(trajectory|reference)/part-[0-9]{6,}\.parquet$")
+_CHECKPOINT_NAME = re.compile(r"^checkpoint/step-[0-9]{12,}\.npz$")
+
+
+def _check_names(p: Path, m: dict[str, Any]) -> None:
+    """Every file a manifest names is one of ours, inside the run directory (a manifest
+    edited to name ``../elsewhere`` is refused rather than read, written or deleted)."""
+    try:
+        datasets = m["datasets"]
+        files = [(str(e["file"]), ds_name) for ds_name in datasets for e in datasets[ds_name]]
+        ck = m.get("checkpoint")
+        ck_file = None if ck is None else str(ck["file"])
+    except (KeyError, TypeError):
+        raise ManifestError(f"{p}: not a swarmfield run manifest (malformed)") from None
+    for name, ds_name in files:
+        if not _CHUNK_NAME.match(name) or not name.startswith(f"{ds_name}/"):
+            raise ManifestError(f"{p}: names {name!r}, not a chunk of this run")
+    if ck_file is not None and not _CHECKPOINT_NAME.match(ck_file):
+        raise ManifestError(f"{p}: names checkpoint {ck_file!r}, not one of this run")
 
 
 def new_manifest() -> dict[str, Any]:
@@ -76,6 +124,12 @@ def new_manifest() -> dict[str, Any]:
     }
 
 
+def _parquet_bytes(table: pa.Table) -> bytes:
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
+
+
 class Recorder:
     """Buffers frames and commits them in chunks.
 
@@ -83,8 +137,8 @@ class Recorder:
     ----------
     run_dir : the run directory (must exist).
     chunk_frames, chunk_rows : commit a chunk when either is reached.
-    checkpoint : called as ``checkpoint(step)`` after each chunk's data is on disk and before
-        the manifest names it; returns the checkpoint's file name (relative to ``run_dir``).
+    checkpoint : called after each chunk's data is on disk and before the manifest names it;
+        writes a checkpoint and returns its manifest entry (``file``, ``step``, ``sha256``).
     manifest : an existing manifest to continue (resume); chunks it names are kept.
     """
 
@@ -94,7 +148,7 @@ class Recorder:
         *,
         chunk_frames: int = 100,
         chunk_rows: int = 2_000_000,
-        checkpoint: Callable[[int], str | None] | None = None,
+        checkpoint: Callable[[], dict[str, Any]] | None = None,
         manifest: dict[str, Any] | None = None,
     ) -> None:
         self.run_dir = Path(run_dir)
@@ -107,12 +161,22 @@ class Recorder:
         self._traj: list[dict[str, np.ndarray]] = []
         self._ref: list[dict[str, Any]] = []
         self._rows = 0
-        self._last_step: int | None = None
+        last = self.manifest.get("last_step")
+        self._last_step: int | None = None if last is None else int(last)
 
     @property
     def buffered_frames(self) -> int:
         """Frames recorded but not yet committed."""
         return len(self._ref)
+
+    @property
+    def last_step(self) -> int | None:
+        """Step of the last frame recorded (committed or buffered), None before the first."""
+        return self._last_step
+
+    def wants(self, step: int) -> bool:
+        """True when a frame at ``step`` is new (after every frame recorded so far)."""
+        return self._last_step is None or step > self._last_step
 
     def frame(
         self,
@@ -130,6 +194,8 @@ class Recorder:
         avoid_distance: float,
     ) -> None:
         """Record one instant (copies what it keeps). Commits a chunk when one is full."""
+        if not self.wants(step):
+            raise ValueError(f"frame at step {step} is not after step {self._last_step}")
         n = ids.shape[0]
         self._traj.append(
             {
@@ -163,10 +229,15 @@ class Recorder:
             self.flush()
 
     def flush(self) -> None:
-        """Commit the buffered frames as one chunk (no-op when empty)."""
+        """Commit the buffered frames as one chunk (no-op when empty).
+
+        On an error (a full disk, say) nothing is committed, the buffer is kept and the
+        manifest still names exactly the chunks committed before.
+        """
         if not self._ref:
             return
-        index = len(self.manifest["datasets"]["trajectory"])
+        m = self.manifest
+        index = len(m["datasets"]["trajectory"])
         name = f"part-{index:06d}.parquet"
         traj = pa.Table.from_pydict(
             {k: np.concatenate([f[k] for f in self._traj]) for k in TRAJECTORY_SCHEMA.names},
@@ -175,25 +246,28 @@ class Recorder:
         ref = pa.Table.from_pylist(self._ref, schema=REFERENCE_SCHEMA)
         entries = {}
         for dataset, table in (("trajectory", traj), ("reference", ref)):
-            path = self.run_dir / dataset / name
-            atomic_write(path, lambda p, tb=table: pq.write_table(tb, p, compression="zstd"))
+            data = _parquet_bytes(table)
+            atomic_write_bytes(self.run_dir / dataset / name, data)
             entries[dataset] = {
                 "file": f"{dataset}/{name}",
-                "sha256": sha256_file(path),
+                "sha256": sha256_bytes(data),
                 "rows": table.num_rows,
                 "t_first": float(self._ref[0]["t"]),
                 "t_last": float(self._ref[-1]["t"]),
             }
-        step = int(self._last_step) if self._last_step is not None else 0
-        checkpoint = self._checkpoint(step) if self._checkpoint else None
-        m = self.manifest
+        ck = self._checkpoint() if self._checkpoint else None
+        new = json.loads(json.dumps(m))  # the manifest changes only once it is on disk
         for dataset, entry in entries.items():
-            m["datasets"][dataset].append(entry)
-        m["frames"] += len(self._ref)
-        m["last_step"] = step
-        if checkpoint is not None:
-            m["checkpoint"] = {"file": checkpoint, "step": step}
-        atomic_write_json(self.run_dir / MANIFEST, m)
+            new["datasets"][dataset].append(entry)
+        new["frames"] += len(self._ref)
+        new["last_step"] = int(self._last_step) if self._last_step is not None else None
+        if ck is not None:
+            new["checkpoint"] = ck
+        atomic_write_json(self.run_dir / MANIFEST, new)
+        self.manifest.clear()
+        self.manifest.update(new)
+        if ck is not None:
+            ckpt.prune(self.run_dir, keep=ck["file"])
         self._traj.clear()
         self._ref.clear()
         self._rows = 0
@@ -201,21 +275,68 @@ class Recorder:
     def close(self, *, complete: bool) -> None:
         """Commit what is buffered and mark the run complete (or not)."""
         self.flush()
+        new = dict(self.manifest, complete=bool(complete))
+        atomic_write_json(self.run_dir / MANIFEST, new)
         self.manifest["complete"] = bool(complete)
-        atomic_write_json(self.run_dir / MANIFEST, self.manifest)
+
+
+def committed_files(run_dir: str | Path, dataset: str = "trajectory") -> list[Path]:
+    """The files of ``dataset`` the manifest names, in commit order."""
+    m = read_manifest(run_dir)
+    if m is None:
+        raise ManifestError(f"{run_dir}: no manifest.json")
+    return [Path(run_dir) / e["file"] for e in m["datasets"].get(dataset, [])]
+
+
+def read_committed(run_dir: str | Path, dataset: str = "trajectory") -> pa.Table:
+    """Every committed row of ``dataset`` (only the chunks the manifest names)."""
+    files = committed_files(run_dir, dataset)
+    schema = TRAJECTORY_SCHEMA if dataset == "trajectory" else REFERENCE_SCHEMA
+    if not files:
+        return schema.empty_table()
+    return ds.dataset([str(f) for f in files], format="parquet").to_table()
+
+
+def content_hash(run_dir: str | Path, dataset: str = "trajectory") -> str:
+    """SHA-256 of the committed rows of ``dataset``, independent of how they were chunked.
+
+    Rows are sorted by (t, robot) (by t for ``reference``); the hash covers each column's
+    name, Arrow type, null mask and raw little-endian value bytes, so two datasets hash alike
+    exactly when they hold bitwise the same values (NaN payloads and the sign of zero count).
+    """
+    table = read_committed(run_dir, dataset)
+    keys = [k for k in ("t", "robot") if k in table.column_names]
+    table = table.sort_by([(k, "ascending") for k in keys])
+    h = hashlib.sha256()
+    h.update(f"rows={table.num_rows};".encode())
+    for name in table.column_names:
+        col = table.column(name).combine_chunks()
+        h.update(f"{name}:{col.type};".encode())
+        if col.null_count:
+            h.update(np.asarray(col.is_null(), dtype=np.bool_).tobytes())
+        values = col.fill_null(False if pa.types.is_boolean(col.type) else 0)
+        arr = np.asarray(values.to_numpy(zero_copy_only=False))
+        h.update(np.ascontiguousarray(arr, dtype=arr.dtype.newbyteorder("<")).tobytes())
+    return h.hexdigest()
 
 
 def verify(run_dir: str | Path) -> list[str]:
-    """Check every chunk named in the manifest against its checksum; return problems found."""
-    m = read_manifest(run_dir)
+    """Check every chunk (and the checkpoint) named in the manifest against its checksum;
+    return the problems found (empty when the run directory is intact)."""
+    try:
+        m = read_manifest(run_dir)
+    except ManifestError as exc:
+        return [str(exc)]
     if m is None:
         return ["no manifest.json"]
     problems = []
-    for entries in m["datasets"].values():
-        for e in entries:
-            p = Path(run_dir) / e["file"]
-            if not p.is_file():
-                problems.append(f"{e['file']}: missing")
-            elif sha256_file(p) != e["sha256"]:
-                problems.append(f"{e['file']}: checksum mismatch")
+    named = [e for entries in m["datasets"].values() for e in entries]
+    if m.get("checkpoint") and "sha256" in m["checkpoint"]:
+        named.append(m["checkpoint"])
+    for e in named:
+        p = Path(run_dir) / e["file"]
+        if not p.is_file():
+            problems.append(f"{e['file']}: missing")
+        elif sha256_file(p) != e["sha256"]:
+            problems.append(f"{e['file']}: checksum mismatch")
     return problems

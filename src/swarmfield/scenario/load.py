@@ -1,13 +1,23 @@
 """Loading scenarios: files (TOML or YAML), shipped presets, dicts, and ``KEY=VALUE`` overrides.
 
-Files are data: TOML is read with :mod:`tomllib`, YAML with ``yaml.safe_load``; nothing is ever
-evaluated or unpickled. Every problem becomes a :class:`ScenarioError` whose message is one line
-naming the key path, the value and what is allowed.
+Files are data: TOML is read with :mod:`tomllib`, YAML with a ``yaml.SafeLoader`` (that also
+rejects duplicate keys); nothing is ever evaluated or unpickled, and a YAML tag such as
+``!!python/object`` is refused. Every problem becomes a :class:`ScenarioError` whose message is
+one line naming the key path, the value and what is allowed.
+
+Validation is strict at this boundary: a string is not a number (``dt = "0.01"``), a boolean
+is not a number (``dt = true``) and a number is not a boolean. After the schema, the checks
+that need a built part run here too, so that a scenario that validates also runs: the vehicle
+takes every ``[vehicle]`` key given, ``dt`` is within the vehicle's ``max_dt``, and an exact
+neighbour sum (``avoidance.tol = 0``) has an algorithm that can do it.
 """
 
 from __future__ import annotations
 
 import difflib
+import json
+import math
+import re
 import tomllib
 from collections.abc import Iterable, Mapping
 from importlib import resources
@@ -25,6 +35,8 @@ class ScenarioError(ValueError):
 
 
 PRESET_PACKAGE = "swarmfield.scenario.presets"
+#: Scenario files larger than this are refused before parsing (10⁵ robots need ~4 MB).
+MAX_FILE_BYTES = 256 * 1024 * 1024
 
 
 def preset_names() -> list[str]:
@@ -36,8 +48,11 @@ def preset_names() -> list[str]:
 def preset_path(name: str) -> FsPath:
     """Filesystem path of a shipped preset."""
     if name not in preset_names():
-        hint = _did_you_mean(name, preset_names())
-        raise ScenarioError(f"unknown preset {name!r}{hint}; see `swarmfield presets`")
+        hint = _did_you_mean(name, preset_names()).removeprefix(";")
+        raise ScenarioError(
+            f"{name!r}: neither a scenario file nor a preset;{hint or ' presets:'} "
+            f"{'(all: ' if hint else ''}`swarmfield presets`{')' if hint else ''}"
+        )
     return FsPath(str(resources.files(PRESET_PACKAGE).joinpath(f"{name}.toml")))
 
 
@@ -49,51 +64,126 @@ def preset_summary(name: str) -> str:
     )
 
 
+# -- parsing files ----------------------------------------------------------------------------
+
+
+class _SafeUniqueLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` (plain data only) that also refuses a key given twice."""
+
+
+def _construct_mapping(loader: _SafeUniqueLoader, node: yaml.MappingNode, deep: bool = False):
+    loader.flatten_mapping(node)
+    seen: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None, None, "a key must be a plain value", key_node.start_mark
+            ) from None
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                f"key {key!r} is given twice (lines {seen[key] + 1} and "
+                f"{key_node.start_mark.line + 1})",
+                key_node.start_mark,
+            )
+        seen[key] = key_node.start_mark.line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_SafeUniqueLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
+)
+
+
+def _yaml_error(p: FsPath, exc: yaml.YAMLError) -> ScenarioError:
+    mark = getattr(exc, "problem_mark", None)
+    where = f" at line {mark.line + 1}" if mark is not None else ""
+    problem = str(getattr(exc, "problem", "") or "").strip()
+    tag = re.search(r"tag '([^']*)'", problem)
+    if isinstance(exc, yaml.constructor.ConstructorError) and tag:
+        name = tag.group(1).replace("tag:yaml.org,2002:", "!!")
+        return ScenarioError(
+            f"{p}: YAML tag {name!r}{where} is not allowed; scenario files hold plain data "
+            "(numbers, strings, lists, tables) only"
+        )
+    detail = f" ({problem})" if problem else ""
+    return ScenarioError(f"{p}: not valid YAML{where}{detail}")
+
+
 def read_file(path: str | FsPath) -> dict[str, Any]:
     """Parse a TOML (``.toml``) or YAML (``.yaml``/``.yml``) file into a dict."""
     p = FsPath(path)
+    if p.is_dir():
+        raise ScenarioError(f"{p}: is a directory, not a scenario file")
     if not p.is_file():
         raise ScenarioError(f"{p}: no such scenario file")
+    suffix = p.suffix.lower()
+    if suffix not in (".toml", ".yaml", ".yml"):
+        raise ScenarioError(
+            f"{p}: unknown file type {suffix or '(none)'!r}; allowed: .toml, .yaml, .yml"
+        )
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: cannot read as UTF-8 text ({exc.__class__.__name__})") from exc
+        if p.stat().st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{p}: larger than {MAX_FILE_BYTES >> 20} MiB; not a scenario")
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{p}: not UTF-8 text (a binary file?)") from None
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read ({exc.strerror or exc})") from None
     if not text.strip():
         raise ScenarioError(f"{p}: the file is empty")
-    suffix = p.suffix.lower()
-    if suffix in (".yaml", ".yml"):
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}" if mark is not None else ""
-            raise ScenarioError(f"{p}: not valid YAML{where}") from exc
-    elif suffix == ".toml":
+    if suffix == ".toml":
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{p}: not valid TOML ({exc})") from exc
+            raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
     else:
-        raise ScenarioError(f"{p}: unknown file type {suffix!r}; allowed: .toml, .yaml, .yml")
+        try:
+            data = yaml.load(text, Loader=_SafeUniqueLoader)  # noqa: S506 (a SafeLoader)
+        except yaml.YAMLError as exc:
+            raise _yaml_error(p, exc) from None
+        except RecursionError:
+            raise ScenarioError(f"{p}: nested too deeply to be a scenario") from None
+    if data is None or data == {}:
+        raise ScenarioError(f"{p}: the file has no keys (a scenario needs at least [swarm])")
     if not isinstance(data, dict):
-        raise ScenarioError(
-            f"{p}: the top level must be a table of keys, not {type(data).__name__}"
-        )
+        kind = "a list" if isinstance(data, list) else f"a single value ({_show(data)})"
+        raise ScenarioError(f"{p}: the top level must be a table of keys, not {kind}")
     return data
+
+
+# -- overrides --------------------------------------------------------------------------------
+
+_KEY_PART = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:
     """``"formation.d_c=15"`` → (["formation", "d_c"], 15). Values are read as TOML values;
     anything that is not a TOML value is taken as a string (``swarm.vehicle=point``)."""
     key, sep, raw = item.partition("=")
-    key = key.strip()
+    key, raw = key.strip(), raw.strip()
     if not sep or not key:
         raise ScenarioError(f"--set {item!r}: expected KEY=VALUE, e.g. formation.d_c=15")
+    parts = key.split(".")
+    if not all(_KEY_PART.match(part) for part in parts):
+        raise ScenarioError(
+            f"--set {item!r}: KEY {key!r} must be dotted key names, e.g. formation.d_c"
+        )
+    if not raw:
+        raise ScenarioError(f"--set {item!r}: no value after '='; e.g. {key}=15")
     try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return key.split("."), value
+        if raw[0] in "[{\"'":
+            raise ScenarioError(
+                f"--set {item!r}: {raw!r} is not a valid TOML value (list, table or string)"
+            ) from None
+        value = raw
+    return parts, value
 
 
 def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
@@ -108,7 +198,7 @@ def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[s
                 nxt = node[part] = {}
             if not isinstance(nxt, dict):
                 where = ".".join(path[: k + 1])
-                raise ScenarioError(f"--set {item!r}: {where} is not a table")
+                raise ScenarioError(f"--set {item!r}: {where} is a value, not a table")
             node = nxt
         node[path[-1]] = value
     return out
@@ -120,6 +210,14 @@ def _deep_copy(x: Any) -> Any:
     if isinstance(x, list):
         return [_deep_copy(v) for v in x]
     return x
+
+
+# -- loading ----------------------------------------------------------------------------------
+
+
+def _looks_like_path(name: str) -> bool:
+    p = FsPath(name)
+    return bool(p.suffix) or "/" in name or "\\" in name or p.exists()
 
 
 def load_scenario(
@@ -135,46 +233,101 @@ def load_scenario(
         data: Mapping[str, Any] = source.to_dict()
     elif isinstance(source, Mapping):
         data = source
-    else:
+    elif source is None or isinstance(source, str | FsPath):
         name = "paper-circle" if source is None else str(source)
-        p = FsPath(name)
-        if p.suffix.lower() in (".toml", ".yaml", ".yml") or p.exists():
-            data = read_file(p)
+        if isinstance(source, FsPath) or _looks_like_path(name):
+            data = read_file(name)
         else:
             data = read_file(preset_path(name))
+    else:
+        raise ScenarioError(
+            f"scenario: expected a preset name, a file path, a dict or a Scenario, "
+            f"not {type(source).__name__}"
+        )
     data = apply_overrides(data, overrides)
     return validate(data)
 
 
 def validate(data: Mapping[str, Any]) -> Scenario:
-    """Validate a dict against the schema; raise :class:`ScenarioError` with one line."""
+    """Validate a dict against the schema (strictly: no string or boolean taken for a number)
+    and the checks that need the vehicle; raise :class:`ScenarioError` with one line."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"scenario: expected a table of keys, not {type(data).__name__}")
+    data = _plain(data)
     try:
-        return Scenario.model_validate(dict(data)).resolved()
+        sc = Scenario.model_validate(data, strict=True).resolved()
     except ValidationError as exc:
         raise ScenarioError(format_error(exc, data)) from None
+    check_runnable(sc)
+    return sc
+
+
+def _plain(x: Any) -> Any:
+    """Plain data: mappings as dicts, tuples as lists, numpy scalars and arrays as Python
+    numbers and lists (so that strict validation judges values, not their container types)."""
+    if isinstance(x, Mapping):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if type(x).__module__ == "numpy" and hasattr(x, "tolist"):
+        return _plain(x.tolist())
+    return x
+
+
+def check_runnable(sc: Scenario) -> None:
+    """The checks beyond the schema: ``[vehicle]`` keys, dt against the vehicle's max_dt, and
+    the neighbour algorithm for ``avoidance.tol``. Raises :class:`ScenarioError`."""
+    from swarmfield.vehicles import make_vehicle, vehicle_parameters
+
+    name = sc.swarm.vehicle
+    given = sc.vehicle.model_dump(exclude_none=True)
+    allowed = set(vehicle_parameters(name))
+    takes = [
+        k for k in type(sc.vehicle).model_fields if (k[:-4] if k.endswith("_deg") else k) in allowed
+    ]
+    for key in given:
+        param = key[:-4] if key.endswith("_deg") else key
+        if param not in allowed:
+            raise ScenarioError(
+                f"vehicle.{key} = {_show(given[key])}: not a parameter of the {name!r} vehicle "
+                f"(swarm.vehicle); {name!r} takes {', '.join(takes) or 'no parameters'}"
+            )
+    params = {(k[:-4] if k.endswith("_deg") else k): v for k, v in given.items()}
+    if "steer_limit" in params:
+        params["steer_limit"] = math.radians(params["steer_limit"])
+    try:
+        vehicle = make_vehicle(name, **params)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"vehicle: {exc}") from None
+    max_dt = float(vehicle.max_dt)
+    if sc.dt > max_dt:
+        raise ScenarioError(
+            f"dt = {_show(sc.dt)}: must be <= {max_dt:.6g} s, the largest step the "
+            f"{name!r} vehicle integrates stably (see its max_dt)"
+        )
+    a = sc.avoidance
+    if a.enabled and a.tol == 0.0 and a.normal != "literal":
+        if a.algorithm == "celllist" or (a.algorithm == "auto" and _max_robots(sc) > 256):
+            raise ScenarioError(
+                f'avoidance.tol = 0: an exact sum needs avoidance.algorithm = "allpairs" '
+                f"(got {a.algorithm!r} with up to {_max_robots(sc)} robots); or give tol > 0"
+            )
+
+
+def _max_robots(sc: Scenario) -> int:
+    n = sc.swarm.n
+    for e in getattr(sc, "events", None) or ():
+        add = getattr(e, "add", None)
+        n += add.n if add is not None else 0
+    return n
 
 
 # -- error messages ---------------------------------------------------------------------------
 
 
 def _did_you_mean(word: str, options: Iterable[str]) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
-
-
-def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
-    """The schema model that owns the key at ``loc`` (skipping list indices)."""
-    model: Any = Scenario
-    for part in loc[:-1]:
-        if isinstance(part, int):
-            continue
-        field = model.model_fields.get(part)
-        if field is None:
-            return None
-        model = _unwrap_model(field.annotation)
-        if model is None:
-            return None
-    return model
 
 
 def _unwrap_model(annotation: Any) -> type[BaseModel] | None:
@@ -187,76 +340,209 @@ def _unwrap_model(annotation: Any) -> type[BaseModel] | None:
     return None
 
 
+def _model_at(loc: tuple[Any, ...], root: type[BaseModel] = Scenario) -> type[BaseModel] | None:
+    """The schema model that owns the key at ``loc`` (skipping list indices)."""
+    model: Any = root
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        model = _unwrap_model(field.annotation)
+        if model is None:
+            return None
+    return model
+
+
+_MISSING = object()
+
+
 def _value_at(data: Any, loc: tuple[Any, ...]) -> Any:
     node = data
     for part in loc:
         try:
             node = node[part]
         except (KeyError, IndexError, TypeError):
-            return None
+            return _MISSING
     return node
 
 
+def _show(value: Any, limit: int = 60) -> str:
+    """A value as the scenario file writes it (TOML-ish), shortened to ``limit`` characters."""
+
+    def show(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if v is None:
+            return "null"
+        if isinstance(v, str):
+            return json.dumps(v, ensure_ascii=False)
+        if isinstance(v, float):  # shortest exact form: 0.01, 1e+13 (not 10000000000000.0)
+            short = f"{v:g}"
+            return short if len(repr(v)) > 12 and float(short) == v else repr(v)
+        if isinstance(v, int):
+            return repr(v)
+        if isinstance(v, Mapping):
+            return "{" + ", ".join(f"{k} = {show(x)}" for k, x in v.items()) + "}"
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(show(x) for x in v) + "]"
+        return repr(v)
+
+    text = show(value).replace("\n", " ")
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _num(x: Any) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
 _RANGE = {
-    "greater_than": "> {gt}",
-    "greater_than_equal": ">= {ge}",
-    "less_than": "< {lt}",
-    "less_than_equal": "<= {le}",
+    "greater_than": ("gt", ">"),
+    "greater_than_equal": ("ge", ">="),
+    "less_than": ("lt", "<"),
+    "less_than_equal": ("le", "<="),
+}
+_KINDS = {
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "int_type": "an integer",
+    "int_parsing": "an integer",
+    "int_from_float": "an integer",
+    "bool_type": "true or false",
+    "bool_parsing": "true or false",
+    "string_type": "a string",
+    "list_type": "a list",
+    "tuple_type": "a list",
+    "dict_type": "a table",
+    "model_type": "a table",
+    "model_attributes_type": "a table",
+    "finite_number": "a finite number",
+    "none_required": "left out",
 }
 
 
-def format_error(exc: ValidationError, data: Any) -> str:
-    """One line for the first error of a pydantic ValidationError."""
+def _is_tag(part: Any) -> bool:
+    """A union-branch or validator tag pydantic inserts in ``loc`` (never a schema key)."""
+    if not isinstance(part, str):
+        return False
+    return (
+        "[" in part
+        or "-" in part
+        or part[:1].isupper()
+        or part in {"float", "int", "str", "bool", "none", "list", "dict", "tuple"}
+    )
+
+
+def _clean_loc(e: dict[str, Any]) -> tuple[Any, ...]:
+    loc = tuple(e["loc"])
+    keep_last = e["type"] in ("extra_forbidden", "missing") and loc
+    body = loc[:-1] if keep_last else loc
+    cleaned = tuple(p for p in body if not _is_tag(p))
+    return cleaned + ((loc[-1],) if keep_last else ())
+
+
+def _key(loc: tuple[Any, ...]) -> str:
+    return ".".join(f"[{p}]" if isinstance(p, int) else str(p) for p in loc).replace(".[", "[")
+
+
+def _allowed(e: dict[str, Any], union: bool) -> str:
+    """What one error says is allowed, as a phrase that completes "must be …"."""
+    kind, ctx = e["type"], e.get("ctx") or {}
+    if kind in _RANGE:
+        name, op = _RANGE[kind]
+        return f"{'a number ' if union else ''}{op} {_num(ctx.get(name))}"
+    if kind == "literal_error":
+        options = re.findall(r"'([^']*)'", str(ctx.get("expected", "")))
+        quoted = ", ".join(json.dumps(o) for o in options)
+        return f"{'one of ' if len(options) > 1 else ''}{quoted}" if options else "allowed"
+    if kind in _KINDS:
+        return _KINDS[kind]
+    return str(e["msg"]).lower()
+
+
+def format_error(exc: ValidationError, data: Any, *, root: type[BaseModel] = Scenario) -> str:
+    """One line for a pydantic ValidationError: the first problem, and how many more.
+
+    Errors are grouped by key path (pydantic reports one error per union branch, e.g. for
+    ``avoidance.distance``: "> 0" and "'auto'"); a group becomes one phrase ("must be a number
+    > 0 or \"auto\""). Unknown keys come first, with a "did you mean" when one is close.
+    """
     errs = exc.errors(include_url=False)
-    # Prefer the most specific error: unknown keys and ranges before union noise.
-    errs.sort(key=lambda e: 0 if e["type"] == "extra_forbidden" else 1)
-    e = errs[0]
-    loc = tuple(
-        p for p in e["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("function-")))
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for e in errs:
+        groups.setdefault(_clean_loc(e), []).append(e)
+    locs = list(groups)
+    loc = min(
+        locs,
+        key=lambda lc: (
+            0 if any(e["type"] == "extra_forbidden" for e in groups[lc]) else 1,
+            locs.index(lc),
+        ),  # fmt: skip
     )
-    # Drop union-branch tags such as 'float' or 'literal['auto']' pydantic inserts in loc.
-    loc = tuple(
-        p for p in loc if not (isinstance(p, str) and (p in _BRANCH or p.startswith("literal")))
-    )
-    key = ".".join(f"[{p}]" if isinstance(p, int) else str(p) for p in loc).replace(".[", "[")
+    n_more = len(locs) - 1
+    more = f" (and {n_more} more problem{'s' if n_more > 1 else ''})" if n_more else ""
+    return _message(loc, groups[loc], data, root) + more
+
+
+def _message(
+    loc: tuple[Any, ...], group: list[dict[str, Any]], data: Any, root: type[BaseModel]
+) -> str:
+    key = _key(loc)
     value = _value_at(data, loc)
-    kind = e["type"]
-    more = (
-        f" (and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''})"
-        if len(errs) > 1
-        else ""
-    )
-    if kind == "extra_forbidden":
-        model = _model_at(loc)
+    shown = "" if value is _MISSING else f" = {_show(value)}"
+    kinds = {e["type"] for e in group}
+    e = group[0]
+    if "extra_forbidden" in kinds:
+        model = _model_at(loc, root)
         options = list(model.model_fields) if model else []
         hint = _did_you_mean(str(loc[-1]), options)
         allowed = f"; allowed keys: {', '.join(options)}" if not hint and options else ""
-        return f"{key}: unknown key{hint}{allowed}{more}"
-    if kind == "missing":
-        return f"{key}: required key is missing{more}"
-    if kind in _RANGE:
-        rng = _RANGE[kind].format(**e.get("ctx", {}))
-        return f"{key} = {value!r}: must be {rng}{more}"
-    if kind == "literal_error":
-        return f"{key} = {value!r}: allowed values are {e['ctx']['expected']}{more}"
-    if kind in ("too_short", "too_long"):
-        return f"{key} = {value!r}: {e['msg'].lower()}{more}"
-    if kind == "value_error":
-        msg = str(e["msg"]).removeprefix("Value error, ")
-        return f"{msg}{more}" if not key else f"{key}: {msg}{more}"
-    if kind == "finite_number":
-        return f"{key} = {value!r}: must be a finite number{more}"
-    return f"{key} = {value!r}: {e['msg']}{more}" if key else f"{e['msg']}{more}"
-
-
-_BRANCH = {
-    "float",
-    "int",
-    "str",
-    "bool",
-    "list[float]",
-    "Spawn",
-    "constrained-float",
-    "constrained-int",
-    "none",
-}
+        return f"{key}: unknown key{hint}{allowed}"
+    if kinds == {"missing"}:
+        return f"{key}: required key is missing"
+    if e["type"] in ("value_error", "assertion_error") and len(group) == 1:
+        msg = str(e["msg"]).removeprefix("Value error, ").removeprefix("Assertion failed, ")
+        if not key or msg.startswith((key + " ", key + ".", key + "[", key + ":")):
+            return msg
+        return f"{key}: {msg}"
+    if e["type"] == "string_pattern_mismatch" and loc == ("name",):
+        return (
+            f"name{shown}: must be 1 to 100 letters, digits, '_', '.' or '-', not starting "
+            "with '.' (the name labels files; it is never a path)"
+        )
+    if e["type"] == "string_pattern_mismatch":
+        return f"{key}{shown}: must match {e.get('ctx', {}).get('pattern')}"
+    if e["type"] in ("too_short", "too_long") and len(group) == 1:
+        ctx = e.get("ctx") or {}
+        if e["type"] == "too_short":
+            need = f"at least {ctx.get('min_length')}"
+        else:
+            need = f"at most {ctx.get('max_length')}"
+        unit = "characters" if isinstance(value, str) else "items"
+        return f"{key}{shown}: must have {need} {unit}, not {ctx.get('actual_length')}"
+    union = len(group) > 1
+    phrases: list[str] = []
+    for err in group:
+        phrase = _allowed(err, union)
+        if phrase not in phrases:
+            phrases.append(phrase)
+    text = f"{key}{shown}: must be {' or '.join(phrases)}"
+    if isinstance(value, str):
+        options = [
+            o
+            for err in group
+            if err["type"] == "literal_error"
+            for o in re.findall(r"'([^']*)'", str((err.get("ctx") or {}).get("expected", "")))
+        ]
+        hint = _did_you_mean(value, options) if options else ""
+        if hint:
+            return text + hint
+        if kinds & {"float_type", "int_type", "float_parsing", "int_parsing"}:
+            try:
+                number = float(value)
+            except ValueError:
+                pass
+            else:
+                return f"{text}, not a string; write it as a bare number, e.g. {number!r}"
+    return text

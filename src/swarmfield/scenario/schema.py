@@ -371,9 +371,9 @@ def check_events(sc: Scenario) -> None:
 class Scenario(_Table):
     """A whole scenario file."""
 
-    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")] = (
-        "scenario"
-    )
+    name: Annotated[
+        str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
+    ] = "scenario"
     description: str = ""
     mode: Literal["corrected", "literal"] = "corrected"
     duration: Pos = 60.0

@@ -1,0 +1,284 @@
+"""Crash-safe streamed output (issue 4, item 3).
+
+- SIGKILL at random moments (fixed seeds for the delays): every chunk the manifest names reads
+  back with pyarrow and matches its checksum, the whole dataset directory reads, and every
+  frame in it equals the same frame of an uninterrupted run; metrics.json is absent or valid.
+- SIGINT (and SIGTERM) commit the current chunk, write metrics for what ran, exit 130 (143).
+- A full disk, simulated in the writer and (where user namespaces allow it) real on a tiny
+  tmpfs, is reported as "disk full …" with a non-zero status and the committed data intact.
+
+``SWARMFIELD_KILLS=50 pytest tests/test_crash.py -s`` runs a longer kill battery and prints
+what each kill left.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from swarmfield.cli import app
+from swarmfield.record import atomic
+from swarmfield.record.atomic import DiskFullError
+from swarmfield.record.recorder import content_hash, read_committed, read_manifest, verify
+from swarmfield.run import run
+
+KILLS = int(os.environ.get("SWARMFIELD_KILLS", "5"))
+SCENARIO = """\
+name = "crash"
+duration = 1.0
+dt = 0.01
+record_every = 0.01
+seed = 7
+[swarm]
+count = 6
+vehicle = "point"
+[record]
+chunk_frames = 5
+"""
+
+
+class Reference:
+    """An uninterrupted run of SCENARIO, in this process."""
+
+    def __init__(self, root: Path) -> None:
+        self.scenario = root / "crash.toml"
+        self.scenario.write_text(SCENARIO)
+        self.dir = root / "reference"
+        run(self.scenario, self.dir, plots=False)
+        self.table = read_committed(self.dir).sort_by([("t", "ascending"), ("robot", "ascending")])
+        self.times = np.unique(self.table.column("t").to_numpy())
+        self.hash = content_hash(self.dir)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Reference:
+    return Reference(tmp_path_factory.mktemp("crash"))
+
+
+def _bits(col: pa.ChunkedArray) -> np.ndarray:
+    a = np.asarray(col.to_numpy())
+    return a.view(np.uint64) if a.dtype == np.float64 else a
+
+
+def assert_frames_match(table: pa.Table, ref: Reference) -> int:
+    """Every row of ``table`` equals the reference row of the same (t, robot), bitwise; the
+    frames are a prefix of the reference's (none missing in between, none doubled)."""
+    table = table.sort_by([("t", "ascending"), ("robot", "ascending")])
+    t = table.column("t").to_numpy()
+    times = np.unique(t)
+    assert np.array_equal(times, ref.times[: times.size]), "frames missing or not the run's"
+    sub = ref.table.filter(pa.array(np.isin(ref.table.column("t").to_numpy(), times)))
+    assert table.num_rows == sub.num_rows, "a frame is partial or doubled"
+    assert table.schema.names == sub.schema.names
+    for name in table.schema.names:
+        assert np.array_equal(_bits(table.column(name)), _bits(sub.column(name))), name
+    return int(times.size)
+
+
+def check_run_dir(out: Path, ref: Reference) -> dict:
+    """The invariants after a crash; returns what the crash left."""
+    m = read_manifest(out)  # valid JSON (it is written atomically) …
+    assert m is not None and m["format"] == "swarmfield-run/1"
+    assert verify(out) == []  # … naming only complete chunks that match their checksums
+    for entries in m["datasets"].values():
+        for e in entries:
+            assert pq.read_table(out / e["file"]).num_rows == e["rows"]
+    committed = assert_frames_match(read_committed(out), ref)
+    assert committed == m["frames"]
+    seen = assert_frames_match(ds.dataset(out / "trajectory").to_table(), ref)
+    assert committed <= seen <= committed + 5  # at most one complete chunk not yet named
+    ds.dataset(out / "reference").to_table()
+    metrics = out / "metrics.json"
+    if metrics.exists():
+        assert isinstance(json.loads(metrics.read_text()), dict)
+    named = {e["file"] for entries in m["datasets"].values() for e in entries}
+    named.add((m["checkpoint"] or {}).get("file"))
+    stray = [
+        p.name
+        for sub in ("trajectory", "reference", "checkpoint")
+        for p in (out / sub).glob("*")
+        if f"{sub}/{p.name}" not in named
+    ]
+    return {"frames": committed, "unnamed": seen - committed, "stray": stray, "done": m["complete"]}
+
+
+def start(ref: Reference, out: Path, *extra: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "swarmfield", "run", str(ref.scenario), "--out", str(out)]
+    return subprocess.Popen(
+        [*cmd, "--no-plots", *extra],
+        cwd=out.parent,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for_frames(proc: subprocess.Popen, out: Path, frames: int, timeout: float = 120) -> None:
+    """Wait until the run has committed ``frames`` frames (0: until its manifest exists)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        assert proc.poll() is None, proc.communicate()
+        try:
+            m = read_manifest(out)
+        except Exception:  # noqa: BLE001 (not written yet)
+            m = None
+        if m is not None and m["frames"] >= frames:
+            return
+        time.sleep(0.002)
+    raise AssertionError("the run did not start")
+
+
+def test_sigkill_at_random_moments_loses_no_committed_frame(tmp_path, reference):
+    rng = random.Random(4)
+    report = []
+    for k in range(KILLS):
+        out = tmp_path / f"kill-{k}"
+        proc = start(reference, out)
+        # Let it commit a random number of frames, then kill at a random moment of the next
+        # chunk's compute-and-commit (a chunk takes ~40 ms here, most of it in fsync).
+        wait_for_frames(proc, out, rng.randrange(0, reference.times.size - 20))
+        time.sleep(rng.uniform(0.0, 0.05))
+        proc.kill()
+        rc = proc.wait(timeout=60)
+        left = check_run_dir(out, reference)
+        report.append((k, rc, left))
+    print(f"\n{KILLS} SIGKILLs, frames committed of {reference.times.size}:")
+    for k, rc, left in report:
+        print(f"  kill {k}: rc {rc}, {left}")
+    assert all(rc == -signal.SIGKILL for _, rc, _ in report)
+    assert sum(not left["done"] for _, _, left in report) >= 0.8 * KILLS  # killed mid-run
+
+
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_commits_the_chunk_writes_metrics_and_exits(tmp_path, reference, sig, status):
+    out = tmp_path / "run"
+    proc = start(reference, out)
+    wait_for_frames(proc, out, 20)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == status, stderr
+    assert stderr.strip().splitlines() == [
+        f"interrupted: the committed frames and their metrics are in {out}; "
+        f"continue with `swarmfield run --resume {out}`"
+    ]
+    left = check_run_dir(out, reference)
+    assert left["unnamed"] == 0 and left["stray"] == [] and not left["done"]
+    m = read_manifest(out)
+    # Nothing recorded was dropped: the checkpoint is the step after the last frame.
+    assert m["checkpoint"]["step"] == m["last_step"] + 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["complete"] is False and metrics["status"] == "interrupted"
+    assert 20 <= left["frames"] < reference.times.size
+
+
+def test_a_second_signal_stops_at_once():
+    from swarmfield.run import _Stop
+
+    with _Stop() as stop:
+        os.kill(os.getpid(), signal.SIGINT)  # the first: a flag the loop polls
+        time.sleep(0.01)
+        assert stop.signum == signal.SIGINT
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)  # the second: out now
+            time.sleep(0.01)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+# -- a full disk --------------------------------------------------------------------------------
+
+
+def _fill_disk_after(monkeypatch, writes: int) -> None:
+    real = atomic._write_bytes
+    count = {"n": 0}
+
+    def write(path, data):
+        count["n"] += 1
+        if count["n"] > writes:
+            with open(path, "wb") as fh:  # a partial temporary file, as a real write leaves
+                fh.write(data[: len(data) // 2])
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, data)
+
+    monkeypatch.setattr(atomic, "_write_bytes", write)
+
+
+def test_disk_full_is_reported_and_committed_data_is_intact(tmp_path, reference, monkeypatch):
+    out = tmp_path / "run"
+    _fill_disk_after(monkeypatch, writes=2 + 4 * 7 + 1)  # start + 7 chunks + a bit of the 8th
+    with pytest.raises(DiskFullError) as info:
+        run(reference.scenario, out, plots=False)
+    text = str(info.value)
+    assert text.startswith(f"disk full while writing {out}/reference/part-000007.parquet; ")
+    assert f"the 35 frames committed up to t = 0.34 s are intact in {out}" in text
+    assert text.endswith(f"free space, then `swarmfield run --resume {out}`")
+    left = check_run_dir(out, reference)
+    assert left["frames"] == 35 and not (out / "metrics.json").exists()
+    assert not [p for p in out.rglob(".*.tmp")]  # the partial file was removed
+    monkeypatch.undo()  # space freed
+    run(out=out, resume=True, plots=False)
+    assert content_hash(out) == reference.hash
+
+
+def test_cli_disk_full_exit_1_one_line(tmp_path, reference, monkeypatch):
+    out = tmp_path / "run"
+    _fill_disk_after(monkeypatch, writes=12)
+    res = CliRunner().invoke(app, ["run", str(reference.scenario), "--out", str(out), "--no-plots"])
+    assert res.exit_code == 1
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.output
+    assert lines[0].startswith("error: disk full while writing ")
+    assert "are intact in" in lines[0]
+    check_run_dir(out, reference)
+
+
+def _can_mount_tmpfs(probe: Path) -> bool:
+    if shutil.which("unshare") is None or sys.platform != "linux":
+        return False
+    probe.mkdir()
+    res = subprocess.run(
+        ["unshare", "-rm", "sh", "-c", f"mount -t tmpfs -o size=64k tmpfs {probe}"],
+        capture_output=True,
+        timeout=30,
+    )
+    return res.returncode == 0
+
+
+def test_real_disk_full_on_a_tiny_tmpfs(tmp_path, reference):
+    mnt = tmp_path / "mnt"
+    if not _can_mount_tmpfs(mnt):
+        pytest.skip("no user namespace to mount a private tmpfs in")
+    copy = tmp_path / "copy"
+    run_cmd = " ".join(
+        [sys.executable, "-m", "swarmfield", "run", str(reference.scenario)]
+        + ["--out", f"{mnt}/run", "--no-plots"]
+    )
+    script = (
+        f"mount -t tmpfs -o size=96k tmpfs {mnt} && cd {mnt} && {run_cmd}; rc=$?; "
+        f"cp -a {mnt}/run {copy}; exit $rc"
+    )
+    res = subprocess.run(
+        ["unshare", "-rm", "sh", "-c", script], capture_output=True, text=True, timeout=300
+    )
+    assert res.returncode == 1, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: disk full while writing "), res.stderr
+    left = check_run_dir(copy, reference)
+    assert 0 < left["frames"] < reference.times.size
+    print(f"\nreal ENOSPC on a 96 KiB tmpfs: {left}")
+    run(out=copy, resume=True, plots=False)
+    assert content_hash(copy) == reference.hash
