@@ -28,30 +28,45 @@ _state = {"debug": False}
 
 
 def _fail(message: str, code: int = 2) -> None:
-    err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    from rich.markup import escape
+
+    line = " ".join(str(message).split()) or "failed"  # one line, whatever the message holds
+    err.print(f"[bold red]error:[/] {escape(line)}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
 
 
 def _guard(fn):
-    """Turn library errors into one-line messages with exit status 2."""
+    """Turn library errors into one-line messages: status 2 for bad input (scenario, options,
+    output directory), 1 for a run that failed (non-finite state, full disk, other OS errors),
+    130 for Ctrl-C. ``--debug`` re-raises instead, so the traceback shows."""
     import functools
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        from swarmfield.record.atomic import DiskFullError
         from swarmfield.scenario.load import ScenarioError
+        from swarmfield.simulation import NonFiniteStateError
 
         try:
             return fn(*args, **kwargs)
         except typer.Exit:
             raise
-        except (ScenarioError, FileNotFoundError, NotADirectoryError) as exc:
+        except Exception as exc:
             if _state["debug"]:
                 raise
-            _fail(str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__)
-        except OSError as exc:
+            if isinstance(exc, ScenarioError):
+                _fail(str(exc) or exc.__class__.__name__)
+            if isinstance(exc, DiskFullError | NonFiniteStateError):
+                _fail(str(exc), code=1)
+            if isinstance(exc, OSError):
+                what = exc.strerror or str(exc) or exc.__class__.__name__
+                _fail(f"{what}: {exc.filename}" if exc.filename else what, code=1)
+            raise
+        except KeyboardInterrupt:
             if _state["debug"]:
                 raise
-            _fail(f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), code=1)
+            err.print("interrupted", highlight=False)
+            raise typer.Exit(130) from None
 
     return wrapper
 
@@ -91,8 +106,20 @@ def run(
 
     started = time.perf_counter()
     if resume is not None:
-        if scenario is not None or set_ or duration is not None or seed is not None:
-            _fail("--resume takes no scenario, --set, --duration or --seed: it reuses the run's")
+        given = [
+            name
+            for name, value in (
+                ("a scenario", scenario is not None),
+                ("--set", bool(set_)),
+                ("--duration", duration is not None),
+                ("--seed", seed is not None),
+                ("--out", out_dir is not None),
+                ("--force", force),
+            )
+            if value
+        ]
+        if given:
+            _fail(f"--resume takes no {', '.join(given)}: it continues the run in {resume} as is")
         target = resume
         sc_name = None
     else:
@@ -110,8 +137,15 @@ def run(
         else:
             result = run_scenario(sc, target, force=force, plots=plots)
     except RunInterrupted as exc:
-        err.print(f"interrupted: committed frames and metrics are in {exc.result.run_dir}")
-        raise typer.Exit(130) from None
+        d = exc.result.run_dir
+        err.print(
+            f"interrupted: the committed frames and their metrics are in {d}; "
+            f"continue with `swarmfield run --resume {d}`",
+            highlight=False,
+            soft_wrap=True,
+            markup=False,
+        )
+        raise typer.Exit(exc.exit_status) from None
     m = result.metrics
     wall = time.perf_counter() - started
     out.print(f"[bold]{sc_name or result.scenario.name}[/]: wrote {result.run_dir} in {wall:.1f} s")
@@ -149,6 +183,52 @@ def validate(
     sc = load_scenario(file, overrides=list(set_ or []))
     build_model(sc)
     out.print(f"{file}: ok ({sc.swarm.n} robots, {sc.steps} steps of {sc.dt} s, mode {sc.mode})")
+
+
+@app.command()
+@_guard
+def field(
+    scenario: Annotated[str, typer.Argument(help="Preset name or scenario file.")],
+    out_file: Annotated[Path, typer.Option("--out", "-o", help="Image to write (.png).")],
+    t: Annotated[float, typer.Option("--t", help="Time (s) of the reference (centre).")] = 0.0,
+    term: Annotated[
+        str,
+        typer.Option(help="total, or one term: out, perp, in, robots, obstacles, attract."),
+    ] = "total",
+    grid: Annotated[int, typer.Option(help="Grid points per side.")] = 25,
+    style: Annotated[str, typer.Option(help="quiver or stream.")] = "quiver",
+    robots: Annotated[
+        bool, typer.Option(help="Avoid (and draw) the scenario's robots at t = 0.")
+    ] = True,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="Override a key.")] = None,
+) -> None:
+    """Draw the vector field of a scenario (Fig. 1): the sum (15)/(16) or one term.
+
+    The field is evaluated on a grid of probe robots at the reference of time --t; the
+    robot-robot term uses the scenario's initial robots (--no-robots leaves them out)."""
+    from swarmfield.scenario.load import load_scenario
+    from swarmfield.viz.fieldplot import check_term, plot_scenario_field
+
+    try:
+        check_term(term)
+    except ValueError as exc:
+        _fail(f"--term: {exc}")
+    if style not in ("quiver", "stream"):
+        _fail(f"--style {style!r}: allowed: quiver, stream")
+    if not (2 <= grid <= 200):
+        _fail(f"--grid {grid}: must be from 2 to 200")
+    if not (t >= 0 and t < float("inf")):
+        _fail(f"--t {t}: must be a finite time >= 0 s")
+    if out_file.suffix.lower() != ".png":
+        _fail(f"--out {out_file}: must name a .png file")
+    if not out_file.parent.is_dir():
+        _fail(f"--out {out_file}: directory {out_file.parent} does not exist")
+    sc = load_scenario(scenario, overrides=list(set_ or []))
+    res = plot_scenario_field(sc, t=t, term=term, n=grid, style=style, robots=robots)  # type: ignore[arg-type]
+    from swarmfield.record.atomic import atomic_write
+
+    atomic_write(out_file, lambda p: res.figure.savefig(p, dpi=100, format="png"))
+    out.print(f"{sc.name}: wrote {out_file} ({term} at t = {t:g} s)", highlight=False)
 
 
 def main() -> None:

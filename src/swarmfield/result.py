@@ -12,6 +12,7 @@ import pandas as pd
 import pyarrow.dataset as ds
 
 from swarmfield.fields.formation import ring_radius
+from swarmfield.metrics import band_tolerance
 from swarmfield.record.atomic import atomic_write, atomic_write_json
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.load import load_scenario
@@ -54,12 +55,35 @@ class Result:
         """Where S_in = S_out for the run's formation (ft)."""
         return ring_radius(build_formation(self.scenario))
 
-    def series(self) -> pd.DataFrame:
+    @cached_property
+    def limits(self):  # -> swarmfield.metrics.VehicleLimits
+        """The speed and steering limits of the run's vehicle model (for the metrics)."""
+        from swarmfield.metrics import VehicleLimits
+        from swarmfield.scenario.build import build_vehicle
+
+        v = build_vehicle(self.scenario)
+        return VehicleLimits(
+            max_speed=getattr(v, "max_speed", None),
+            wheelbase=getattr(v, "wheelbase", None),
+            steer_limit=getattr(v, "steer_limit", None),
+            max_turn_rate=getattr(v, "max_turn_rate", None),
+        )
+
+    @property
+    def event_times(self) -> list[float]:
+        """Times (s) of the scenario's scheduled events (empty when it has none)."""
+        return [float(e.at) for e in getattr(self.scenario, "events", []) or []]
+
+    def series(self, traj: pd.DataFrame | None = None, ref: pd.DataFrame | None = None):
         """Per-frame metrics (see :func:`swarmfield.metrics.time_series`)."""
         from swarmfield.metrics import time_series
 
         return time_series(
-            self.trajectory(), self.reference(), build_formation(self.scenario), self.ring_radius
+            self.trajectory() if traj is None else traj,
+            self.reference() if ref is None else ref,
+            build_formation(self.scenario),
+            self.ring_radius,
+            limits=self.limits,
         )
 
     def write_metrics(self, extra: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -67,11 +91,19 @@ class Result:
         from swarmfield.metrics import summarize
 
         traj, ref = self.trajectory(), self.reference()
-        from swarmfield.metrics import time_series
-
-        series = time_series(traj, ref, build_formation(self.scenario), self.ring_radius)
+        series = self.series(traj, ref)
+        path = self.scenario.path
         m = {"scenario": self.scenario.name}
-        m.update(summarize(series, traj, ref, target_radius=self.ring_radius))
+        m.update(
+            summarize(
+                series,
+                traj,
+                ref,
+                target_radius=self.ring_radius,
+                goal=None if path is None else path.waypoints[-1],
+                limits=self.limits,
+            )
+        )
         m.update(extra or {})
         atomic_write_json(self.run_dir / "metrics.json", m)
         return m
@@ -91,12 +123,49 @@ class Result:
             title=sc.name,
         )
 
+    def plot_snapshots(self, ax=None, traj=None, ref=None, times=None):  # -> PlotResult
+        """Figs. 5–7-style snapshots at t_b, t_m, t_f (:func:`swarmfield.viz.snapshots`)."""
+        from swarmfield.viz.snapshots import plot_snapshots
+
+        sc = self.scenario
+        return plot_snapshots(
+            self.trajectory() if traj is None else traj,
+            self.reference() if ref is None else ref,
+            build_formation(sc),
+            self.ring_radius,
+            obstacles=[(o.center, o.radius) for o in sc.obstacles],
+            waypoints=None if sc.path is None else sc.path.waypoints,
+            times=times,
+            ax=ax,
+            title=sc.name,
+        )
+
+    def plot_metrics(self, series=None):  # -> SeriesPlot
+        """Metrics over time with the events marked (:func:`swarmfield.viz.series`)."""
+        from swarmfield.viz.series import plot_metrics
+
+        return plot_metrics(
+            self.series() if series is None else series,
+            events=self.event_times,
+            band_tol=None if self.ring_radius <= 0 else band_tolerance(self.ring_radius),
+            title=self.scenario.name,
+        )
+
     def write_plots(self) -> list[Path]:
-        """Write ``formation.png`` (atomically) and return the paths written."""
-        res = self.plot()
-        path = self.run_dir / "formation.png"
-        atomic_write(path, lambda p: res.figure.savefig(p, dpi=120, format="png"))
-        return [path]
+        """Write ``formation.png``, ``snapshots.png`` and ``metrics.png`` (each atomically)
+        and return the paths written."""
+        traj, ref = self.trajectory(), self.reference()
+        figures = {
+            "formation.png": (self.plot().figure, 120),
+            "snapshots.png": (self.plot_snapshots(traj=traj, ref=ref).figure, 110),
+            "metrics.png": (self.plot_metrics(self.series(traj, ref)).figure, 90),
+        }
+        paths = []
+        for name, (fig, dpi) in figures.items():
+            path = self.run_dir / name
+            atomic_write(path, lambda p, f=fig, d=dpi: f.savefig(p, dpi=d, format="png"))
+            paths.append(path)
+        return paths
 
     def save(self, directory: str | Path) -> Path:
         """Copy the whole run directory to ``directory`` (which must not exist)."""

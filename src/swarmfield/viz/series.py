@@ -1,0 +1,138 @@
+"""Metrics over time (``DIR/metrics.png``): one panel per group of related metrics.
+
+Input is the per-frame table of :func:`swarmfield.metrics.time_series` (indexed by t). Every
+panel marks the scenario's event times with vertical lines. Panels whose metrics are absent
+(e.g. obstacle clearance without obstacles) say so instead of drawing nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from swarmfield.viz.formation import PlotResult, new_axes
+
+#: (panel title, y label, [(column, legend label), …]) in drawing order.
+PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
+    (
+        "formation",
+        "ft",
+        (
+            ("band_error_rms_ft", "band error rms"),
+            ("center_distance_mean_ft", "mean dist. to centre"),
+        ),
+    ),
+    (
+        "spacing",
+        "ft",
+        (("min_separation_ft", "min separation"), ("min_clearance_ft", "min obstacle clearance")),
+    ),
+    (
+        "band occupancy, gap uniformity",
+        "–",
+        (("band_fraction", "fraction in band"), ("angular_gap_cv", "angular gap CV")),
+    ),
+    ("path tracking", "ft", (("cross_track_ft", "cross-track"), ("along_track_ft", "along-track"))),
+    ("shape", "–", (("shape_ratio", "principal-axis ratio"),)),
+    ("long axis vs. path", "deg", (("shape_long_axis_deg", "0 along, 90 across"),)),
+    ("speed", "ft/s", (("speed_mean_ft_s", "mean"), ("speed_max_ft_s", "max"))),
+    (
+        "at the limits",
+        "fraction of robots",
+        (("speed_limit_fraction", "speed"), ("turn_limit_fraction", "steering")),
+    ),
+)
+
+
+@dataclass
+class SeriesPlot:
+    """What :func:`plot_metrics` drew: one axes per panel."""
+
+    figure: Figure
+    axes: list[Axes]
+    lines: list[Any] = field(default_factory=list)
+    event_lines: list[Any] = field(default_factory=list)
+
+
+def plot_metric(
+    series: pd.DataFrame,
+    columns: Sequence[tuple[str, str]] | Sequence[str],
+    *,
+    events: Sequence[float] = (),
+    ax: Axes | None = None,
+    title: str | None = None,
+    ylabel: str | None = None,
+) -> PlotResult:
+    """One panel: the given columns of ``series`` against t, event times as vertical lines.
+
+    ``columns`` are names or (name, label) pairs; absent or all-NaN columns are skipped
+    (with none left the panel says "not measured"). Event lines go to ``markers``.
+    """
+    fig, ax = new_axes(ax, size=(6.0, 3.0))
+    res = PlotResult(fig, ax)
+    t = series.index.to_numpy(dtype=np.float64) if not series.empty else np.zeros(0)
+    drawn = 0
+    for item in columns:
+        name, label = (item, item) if isinstance(item, str) else item
+        if name not in series:
+            continue
+        y = series[name].to_numpy(dtype=np.float64)
+        y = np.where(np.isfinite(y), y, np.nan)
+        if not np.isfinite(y).any():
+            continue
+        res.lines.append(ax.plot(t, y, lw=1.0, label=label)[0])
+        drawn += 1
+    for at in events:
+        res.markers.append(ax.axvline(float(at), color="C3", ls="--", lw=0.8, alpha=0.8))
+    if drawn == 0:
+        ax.text(0.5, 0.5, "not measured", ha="center", va="center", transform=ax.transAxes)
+    elif drawn > 1 or not isinstance(columns[0], str):
+        ax.legend(loc="best", fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=9)
+    if ylabel:
+        ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+    return res
+
+
+def plot_metrics(
+    series: pd.DataFrame,
+    *,
+    events: Sequence[float] = (),
+    band_tol: float | None = None,
+    title: str | None = None,
+    axes: Sequence[Axes] | None = None,
+) -> SeriesPlot:
+    """Every panel of :data:`PANELS` on a grid (or on the given ``axes``, one per panel).
+
+    ``events`` are times (s) marked on every panel; ``band_tol`` (ft) draws the tolerance of
+    "in the band" on the formation panel.
+    """
+    if axes is None:
+        fig = Figure(figsize=(10.0, 9.0), layout="constrained")
+        grid = fig.subplots(4, 2, sharex=True)
+        axs = list(np.asarray(grid).ravel())
+    else:
+        axs = list(axes)
+        if len(axs) != len(PANELS):
+            raise ValueError(f"axes: need {len(PANELS)} axes, one per panel; got {len(axs)}")
+        fig = axs[0].figure  # type: ignore[assignment]
+    out = SeriesPlot(fig, axs)
+    for ax, (name, unit, cols) in zip(axs, PANELS, strict=True):
+        r = plot_metric(series, cols, events=events, ax=ax, title=name, ylabel=unit)
+        out.lines.extend(r.lines)
+        out.event_lines.extend(r.markers)
+    if band_tol is not None:
+        out.lines.append(axs[0].axhline(band_tol, color="0.5", ls=":", lw=0.8))
+    for ax in axs[-2:]:
+        ax.set_xlabel("t (s)", fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return out

@@ -1,0 +1,219 @@
+"""Metrics against hand-computed cases (swarmfield.metrics)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from swarmfield import metrics as M
+from swarmfield.fields.formation import FormationParams
+
+CIRCLE = FormationParams(
+    widths=(3.091, 3.091), d_c=10.0, alpha_out=0.2, alpha_perp=0.001, alpha_in=1
+)
+ELLIPSE = FormationParams(
+    widths=(2.3979, 0.0953), d_c=20.0, alpha_out=0.2, alpha_perp=0.001, alpha_in=30.0
+)
+
+
+def ellipse_points(a: float, b: float, n: int, angle: float = 0.0, center=(0.0, 0.0)):
+    s = 2 * np.pi * np.arange(n) / n + 0.3
+    p = np.stack([a * np.cos(s), b * np.sin(s)], axis=1)
+    c, sn = np.cos(angle), np.sin(angle)
+    return p @ np.array([[c, -sn], [sn, c]]).T + np.asarray(center)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.4, np.pi / 2, -1.2])
+def test_principal_axes_of_points_on_an_ellipse(angle):
+    a, b, ang = M.principal_axes(ellipse_points(10.0, 2.0, 12, angle, center=(5.0, -3.0)))
+    assert a == pytest.approx(10.0, rel=1e-12)
+    assert b == pytest.approx(2.0, rel=1e-12)
+    # The long axis is undirected: compare modulo π.
+    assert np.cos(2 * (ang - angle)) == pytest.approx(1.0, abs=1e-12)
+    assert -np.pi / 2 < ang <= np.pi / 2
+
+
+def test_principal_axes_degenerate():
+    assert M.principal_axes(np.array([[1.0, 2.0]])) == (0.0, 0.0, 0.0)
+    a, b, ang = M.principal_axes(np.array([[0.0, 0.0], [0.0, 4.0]]))  # two points: a line
+    assert (a, b) == (pytest.approx(2.0 * np.sqrt(2.0)), 0.0)
+    assert ang == pytest.approx(np.pi / 2)
+
+
+@pytest.mark.parametrize(
+    ("angle", "expected"), [(0.0, 0.0), (np.pi / 2, 90.0), (-np.pi / 2, 90.0), (2.5, 36.76)]
+)
+def test_axis_to_track(angle, expected):
+    assert M.axis_to_track_deg(angle) == pytest.approx(expected, abs=0.01)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.7, -2.0, np.pi])
+def test_track_errors_of_a_known_offset(heading):
+    center = np.array([3.0, -1.0])
+    t = np.array([np.cos(heading), np.sin(heading)])
+    n = np.array([-np.sin(heading), np.cos(heading)])
+    point = center + 2.5 * t - 1.5 * n  # 2.5 ft ahead, 1.5 ft to the right
+    along, cross = M.track_errors(point, center, heading)
+    assert along == pytest.approx(2.5, abs=1e-12)
+    assert cross == pytest.approx(-1.5, abs=1e-12)
+
+
+def test_angular_gaps_and_uniformity():
+    even = 2 * np.pi * np.arange(10) / 10 + 0.1
+    g = M.angular_gaps(even)
+    assert g.sum() == pytest.approx(2 * np.pi)
+    assert np.allclose(g, np.deg2rad(36.0))
+    assert M.gap_uniformity(g) == pytest.approx(0.0, abs=1e-12)
+    g2 = M.angular_gaps(np.deg2rad([0.0, 90.0, 180.0]))
+    assert np.allclose(np.degrees(g2), [90.0, 90.0, 180.0])
+    assert M.gap_uniformity(g2) == pytest.approx(np.std([1, 1, 2]) / np.mean([1, 1, 2]))
+    assert M.angular_gaps(np.array([1.0])).size == 0
+    assert np.isnan(M.gap_uniformity(np.zeros(0)))
+
+
+def test_band_fraction_and_tolerance():
+    assert M.band_tolerance(5.0) == 0.5
+    assert M.band_tolerance(20.0) == pytest.approx(1.0)
+    rho = np.array([9.4, 9.6, 10.0, 10.5, 11.0])
+    assert M.band_fraction(rho, 10.0, 0.5) == pytest.approx(3 / 5)
+
+
+def test_obstacle_clearance():
+    xy = np.array([[0.0, 0.0], [10.0, 0.0]])
+    c = np.array([[3.0, 4.0], [10.0, 1.0]])
+    r = np.array([1.0, 0.5])
+    assert np.allclose(M.obstacle_clearance(xy, c, r), [4.0, 0.5])
+    assert np.all(np.isinf(M.obstacle_clearance(xy, np.zeros((0, 2)), np.zeros(0))))
+
+
+@pytest.mark.parametrize("alpha", [0.1, -0.3, np.deg2rad(30.0)])
+def test_steer_estimate_recovers_a_held_steering_angle(alpha):
+    # Exact bicycle arc (eq. 21-23) with alpha held: s = 1.5 ft travelled, d_w = 0.5 ft.
+    dw, s, psi0 = 0.5, 1.5, 0.4
+    dpsi = s * np.sin(alpha) / dw
+    ell = s * np.cos(alpha)
+    chord = ell * np.sinc(dpsi / (2 * np.pi))
+    x1, y1 = chord * np.cos(psi0 + dpsi / 2), chord * np.sin(psi0 + dpsi / 2)
+    est = M.steer_estimate(
+        np.array([0.0]), np.array([0.0]), np.array([psi0]), x1, y1, np.array([psi0 + dpsi]), dw
+    )
+    assert est[0] == pytest.approx(alpha, abs=1e-12)
+    assert np.isnan(M.steer_estimate([0.0], [0.0], [0.0], [0.0], [0.0], [0.0], dw)[0])
+
+
+def test_converge_time_and_time_at():
+    t = np.arange(10) * 0.5
+    err = np.array([5, 3, 0.1, 2, 0.4, 0.3, 0.2, 0.1, 0.1, 0.05])
+    assert M.converge_time(t, err, 0.5) == pytest.approx(2.0)
+    assert M.converge_time(t, np.ones(10), 0.5) is None
+    assert M.converge_time(t, np.zeros(10), 0.5) == 0.0
+    assert M.time_at(t, np.full(10, 0.5)) == pytest.approx(0.5 * 5.0)
+
+
+def test_frame_metrics_of_a_known_formation():
+    # Ten robots on the ellipse band rho = 20 ft (semi-axes 3.99 along x, 20 across), shifted
+    # 1 ft left of a path heading +y: the path frame turns x along +y.
+    b = 20.0 * np.sqrt(0.0953 / 2.3979)
+    local = ellipse_points(b, 20.0, 10)
+    heading = np.pi / 2
+    center = np.array([5.0, 7.0])
+    rot = np.array([[0.0, -1.0], [1.0, 0.0]])
+    xy = (local + [0.0, 1.0]) @ rot.T + center
+    m = M.frame_metrics(xy, center, heading, ELLIPSE, 20.0, speed=np.full(10, 19.5), max_speed=20)
+    assert m["cross_track_ft"] == pytest.approx(1.0, abs=1e-9)
+    assert m["along_track_ft"] == pytest.approx(0.0, abs=1e-9)
+    assert m["shape_ratio"] == pytest.approx(20.0 / b, rel=1e-9)
+    assert m["shape_long_axis_deg"] == pytest.approx(90.0, abs=1e-6)  # across the path
+    assert m["speed_limit_fraction"] == 1.0
+    assert m["across_width_ft"] == pytest.approx(local[:, 1].max() - local[:, 1].min(), abs=1e-9)
+
+
+def test_frame_metrics_ring():
+    th = 2 * np.pi * np.arange(10) / 10
+    xy = 10.0 * np.stack([np.cos(th), np.sin(th)], axis=1)
+    m = M.frame_metrics(xy, np.zeros(2), 0.0, CIRCLE, 10.0, nearest=np.full(10, 6.18))
+    assert m["band_error_rms_ft"] == pytest.approx(0.0, abs=1e-12)
+    assert m["band_fraction"] == 1.0
+    assert m["angular_gap_cv"] == pytest.approx(0.0, abs=1e-9)
+    assert m["center_distance_mean_ft"] == pytest.approx(10.0)
+    assert m["shape_ratio"] == pytest.approx(1.0)
+    assert m["min_separation_ft"] == pytest.approx(6.18)
+
+
+def _recording(n_frames=50, dt=0.1, offset=0.5):
+    """A ring of 10 robots carried along +x at 2 ft/s, 'offset' ft left of the path."""
+    th = 2 * np.pi * np.arange(10) / 10
+    rows, refs = [], []
+    for k in range(n_frames):
+        t = k * dt
+        c = np.array([2.0 * t, 0.0])
+        for i in range(10):
+            rows.append(
+                {
+                    "t": t,
+                    "robot": i,
+                    "x": c[0] + 10 * np.cos(th[i]),
+                    "y": c[1] + offset + 10 * np.sin(th[i]),
+                    "heading": 0.0,
+                    "speed": 2.0,
+                    "alive": True,
+                    "nearest": 6.18,
+                    "clearance": np.inf,
+                }
+            )
+        refs.append({"t": t, "center_x": c[0], "center_y": c[1], "heading": 0.0})
+    return pd.DataFrame(rows), pd.DataFrame(refs)
+
+
+def test_time_series_and_summary_keys():
+    traj, ref = _recording()
+    limits = M.VehicleLimits(max_speed=20.0, wheelbase=0.5, steer_limit=np.deg2rad(30))
+    s = M.time_series(traj, ref, CIRCLE, 10.0, limits=limits)
+    assert len(s) == 50
+    assert np.allclose(s["cross_track_ft"], 0.5)
+    assert np.allclose(s["turn_limit_fraction"], 0.0)  # straight lines: no steering
+    m = M.summarize(s, traj, ref, target_radius=10.0, goal=np.array([9.8, 0.0]), limits=limits)
+    # Keys metrics.json has always had stay.
+    for key in (
+        "ring_radius_target_ft",
+        "final_ring_radius_mean_ft",
+        "final_band_error_rms_ft",
+        "final_angular_gap_min_deg",
+        "final_angular_gap_max_deg",
+        "min_separation_ft",
+        "min_obstacle_clearance_ft",
+        "max_speed_ft_s",
+        "final_same_circling_direction",
+        "final_alive_count",
+        "duration_s",
+    ):
+        assert key in m
+    assert m["time_to_converge_s"] == 0.0  # band error 0.35 ft rms <= 0.5 ft from the start
+    assert m["converged_cross_track_max_ft"] == pytest.approx(0.5)
+    assert m["final_centroid_to_goal_ft"] == pytest.approx(0.5)
+    assert m["speed_limit_time_s"] == 0.0
+    assert m["steer_limit_time_s"] == 0.0
+
+
+def test_turn_saturation_of_a_truck_circling_at_the_limit():
+    # A truck on its minimum circle (R = d_w / tan 30°) at 5 ft/s, recorded every 0.1 s.
+    dw, lim, v = 0.5, np.deg2rad(30.0), 5.0
+    r = dw / np.tan(lim)
+    t = np.arange(30) * 0.1
+    ground = v * np.cos(lim)  # eq. (21)-(22): ground speed v cos alpha
+    phi = ground * t / r
+    traj = pd.DataFrame(
+        {
+            "t": t,
+            "robot": 0,
+            "x": r * np.sin(phi),
+            "y": r * (1 - np.cos(phi)),
+            "heading": np.mod(phi + np.pi, 2 * np.pi) - np.pi,
+            "alive": True,
+        }
+    )
+    sat = M.turn_saturation(traj, M.VehicleLimits(wheelbase=dw, steer_limit=lim))
+    assert sat is not None and len(sat) == 29
+    assert np.all(sat.to_numpy() == 1.0)
+    assert M.turn_saturation(traj, M.VehicleLimits(max_speed=20.0)) is None
