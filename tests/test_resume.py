@@ -68,11 +68,19 @@ def reference(tmp_path_factory) -> Reference:
     return Reference(tmp_path_factory.mktemp("resume"))
 
 
+@pytest.fixture(scope="module")
+def long_reference(tmp_path_factory) -> Reference:
+    """A longer run, so that a kill at a random moment lands before the end."""
+    text = SCENARIO.replace("duration = 1.0", "duration = 3.0")
+    return Reference(tmp_path_factory.mktemp("resume-long"), text)
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "swarmfield", *args]
 
 
-def test_resume_after_sigkill_is_bitwise_identical(tmp_path, reference):
+def test_resume_after_sigkill_is_bitwise_identical(tmp_path, long_reference):
+    reference = long_reference
     rng = random.Random(11)
     frames = []
     for k in range(KILLS):
@@ -83,7 +91,7 @@ def test_resume_after_sigkill_is_bitwise_identical(tmp_path, reference):
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        target = rng.randrange(0, 90)  # frames committed before the kill, at least
+        target = rng.randrange(0, 200)  # of 301 frames committed before the kill, at least
         while not (out / "manifest.json").exists() or read_manifest(out)["frames"] < target:
             assert proc.poll() is None
             time.sleep(0.002)

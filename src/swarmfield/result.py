@@ -9,11 +9,11 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-import pyarrow.dataset as ds
 
 from swarmfield.fields.formation import ring_radius
 from swarmfield.metrics import band_tolerance
 from swarmfield.record.atomic import atomic_write, atomic_write_json
+from swarmfield.record.recorder import read_committed
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.load import load_scenario
 from swarmfield.scenario.schema import Scenario
@@ -104,6 +104,9 @@ class Result:
                 limits=self.limits,
             )
         )
+        from swarmfield.recovery import recovery_metrics
+
+        m.update(recovery_metrics(traj, ref, self.scenario, self.ring_radius))
         m.update(extra or {})
         atomic_write_json(self.run_dir / "metrics.json", m)
         return m
@@ -175,5 +178,10 @@ class Result:
 
 
 def _read(path: Path, sort: list[str]) -> pd.DataFrame:
-    table = ds.dataset(path, format="parquet").to_table()
+    """The committed rows of one dataset of a run (``path`` is RUN/trajectory or RUN/reference).
+
+    Only chunks named in the manifest are read, so a chunk renamed into place just before a
+    crash (complete but not yet committed) is never counted.
+    """
+    table = read_committed(path.parent, path.name)
     return table.to_pandas().sort_values(sort, kind="stable").reset_index(drop=True)

@@ -7,6 +7,8 @@ Output layout of ``swarmfield run --out DIR`` (a promise to users; later version
 - ``reference/``     Parquet dataset: t, center_x, center_y (+ heading, attract_x, attract_y, …)
 - ``metrics.json``   summary metrics, each named with its unit
 - ``formation.png``  a Fig. 4-style plot
+- ``snapshots.png``  positions at t_b, t_m, t_f (Figs. 5–7 style)
+- ``metrics.png``    metrics over time, event times marked
 - ``manifest.json``, ``checkpoint/``  what is committed, and the state to resume from
 
 Reliability (see docs/reliability.md): the scenario is validated and the model built before the
@@ -49,6 +51,8 @@ from swarmfield.scenario.schema import Scenario
 from swarmfield.simulation import NonFiniteStateError, Simulation
 
 CHECKPOINT_DIR = ckpt.CHECKPOINT_DIR
+#: The plots ``run`` writes (``Result.write_plots``).
+PLOTS = ("formation.png", "snapshots.png", "metrics.png")
 #: Exit status a shell reports for a process stopped by each signal we catch.
 EXIT_STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
@@ -111,7 +115,7 @@ def _clear_run_files(out: Path) -> None:
                 ours = f.name.startswith(pattern) and f.suffix in (".parquet", ".npz")
                 if f.is_file() and (ours or (f.name.startswith(".") and f.suffix == ".tmp")):
                     f.unlink()
-    for name in (MANIFEST, "metrics.json", "scenario.toml", "formation.png"):
+    for name in (MANIFEST, "metrics.json", "scenario.toml", *PLOTS):
         (out / name).unlink(missing_ok=True)
 
 
@@ -224,7 +228,7 @@ def run(
             result = Result(out)
             if not (out / "metrics.json").is_file():  # stopped between commit and metrics
                 result.write_metrics(extra={"complete": True})
-            if plots and not (out / "formation.png").is_file():
+            if plots and not all((out / p).is_file() for p in PLOTS):
                 result.write_plots()
             return result
     else:
