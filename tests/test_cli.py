@@ -20,6 +20,11 @@ def test_presets_lists_paper_circle():
     res = runner.invoke(app, ["presets"])
     assert res.exit_code == 0
     assert "paper-circle" in res.output and "Fig. 4" in res.output
+    from swarmfield.scenario.load import preset_names
+
+    lines = res.output.strip().splitlines()
+    assert len(lines) == len(preset_names())  # one line each, never wrapped
+    assert [ln.split()[0] for ln in lines] == preset_names()
 
 
 def test_validate_ok_and_bad(tmp_path):

@@ -167,7 +167,7 @@ def presets() -> None:
     from swarmfield.scenario.load import preset_names, preset_summary
 
     for name in preset_names():
-        out.print(f"[bold]{name:28s}[/] {preset_summary(name)}", highlight=False)
+        out.print(f"[bold]{name:28s}[/] {preset_summary(name)}", highlight=False, soft_wrap=True)
 
 
 @app.command()
