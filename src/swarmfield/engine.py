@@ -158,14 +158,46 @@ def time_of(model: Model, state: SwarmState) -> float:
 def step(model: Model, state: SwarmState) -> tuple[SwarmState, Diagnostics]:
     """Advance every live robot by one fixed step; lost robots keep their last state.
 
-    Returns the new state and the diagnostics of the command that drove the step.
+    Returns the new state and the diagnostics of the command that drove the step. With
+    ``model.backend`` "numba" (or "auto" where :func:`swarmfield.compiled.unsupported` finds
+    nothing) the compiled fused step runs; "numpy" (or "auto" otherwise) runs the vectorised
+    reference below.
     """
+    from swarmfield import compiled
+
+    if compiled.use_fused(model):
+        return compiled.advance(model, state, 1)
     ref = model.reference.at(time_of(model, state))
     u, diag = command(model, state.positions, state.alive, ref)
     x_new = model.vehicle.step(state.x, u, model.dt)
     if not state.alive.all():
         x_new = np.where(state.alive[:, None], x_new, state.x)
     return replace(state, step=state.step + 1, x=x_new), diag
+
+
+def advance(model: Model, state: SwarmState, n: int) -> tuple[SwarmState, Diagnostics]:
+    """Advance by ``n`` ≥ 1 steps; the same states as ``n`` calls of :func:`step`.
+
+    Returns the state after the last step and the diagnostics of the command that drove it
+    (at the state before it), as :func:`step` does for one step. No events apply in between:
+    call it with n = the steps until the next recorded frame or event. If a step makes a live
+    robot's state non-finite, it stops right after that step and returns that state (check it
+    with :func:`nonfinite_report`; ``state.step`` says which step; with k = the steps taken,
+    the last finite state is ``start`` for k = 1, else ``advance(model, start, k − 1)``,
+    bitwise the same). The compiled backend runs all n steps in one call; the numpy backend
+    loops over :func:`step`.
+    """
+    from swarmfield import compiled
+
+    if compiled.use_fused(model):
+        return compiled.advance(model, state, n)
+    if int(n) < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    for _ in range(int(n)):
+        state, diag = step(model, state)
+        if nonfinite_report(model, state) is not None:
+            break
+    return state, diag
 
 
 def nonfinite_report(model: Model, state: SwarmState) -> str | None:

@@ -1,0 +1,242 @@
+"""One benchmark case, run in a fresh process: ``python benchmarks/cases.py '<json spec>'``.
+
+Prints one JSON line: the spec's measurements plus the process's peak resident memory
+(``VmHWM``) and its resident memory after the imports (the interpreter and libraries alone).
+:mod:`run` starts one process per case so that each peak belongs to that case only.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+
+from swarmfield import engine, neighbors  # noqa: E402
+from swarmfield.simulation import Simulation  # noqa: E402
+
+#: Neighbours inside the cut-off radius the scaling cases are spawned for.
+NEIGHBOURS = 20.0
+
+
+def vm(field: str) -> float:
+    """A ``/proc/self/status`` memory field in MiB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024.0
+    return math.nan
+
+
+def cutoff(alpha=8.0, omega=0.005, distance=6.0, shape="unit", tol=1e-9) -> float:
+    """The default cut-off radius r_c (ft)."""
+    return neighbors.cutoff_radius(alpha, omega, distance, shape, tol)
+
+
+def swarm_scenario(n: int, vehicle: str, *, radius: float | None = None, duration=1.0) -> dict:
+    """N robots in a uniform disc at the density that puts ~NEIGHBOURS inside r_c, circling a
+    ring of radius 0.8·R (the paper's gains and avoidance; every robot avoids every other)."""
+    rc = cutoff()
+    r = radius if radius is not None else rc * math.sqrt(n / NEIGHBOURS)
+    return {
+        "name": f"bench-{vehicle}-{n}",
+        "duration": duration,
+        "dt": 0.01,
+        "seed": 1,
+        "swarm": {"count": n, "vehicle": vehicle, "spawn": {"kind": "uniform_disc", "radius": r}},
+        "formation": {"d_c": max(10.0, 0.8 * r)},
+    }
+
+
+def _timed(fn, repeats: int) -> tuple[float, float]:
+    """Least wall and process-CPU time (s) of ``repeats`` calls."""
+    wall, cpu = math.inf, math.inf
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        fn()
+        wall = min(wall, time.perf_counter() - t)
+        cpu = min(cpu, time.process_time() - c)
+    return wall, cpu
+
+
+def case_scaling(spec: dict) -> dict:
+    """Robot-steps/s of one implementation for N robots (fused, numpy, ckdtree, python)."""
+    n, vehicle, impl, steps = spec["n"], spec["vehicle"], spec["impl"], spec["steps"]
+    sim = Simulation(swarm_scenario(n, vehicle))
+    backend = {"fused": "numba", "numpy": "numpy"}.get(impl, "numpy")
+    model = replace(sim.model, backend=backend)
+    s0 = sim.state
+    if impl in ("fused", "numpy"):
+        engine.advance(model, s0, 1)  # warm-up: loads the compiled code
+
+        def go():
+            engine.advance(model, s0, steps)
+
+    else:
+        from baselines import ckdtree_step, python_loop_step
+
+        one = python_loop_step if impl == "python" else ckdtree_step
+        one(model, s0)
+
+        def go():
+            s = s0
+            for _ in range(steps):
+                s = one(model, s)
+
+    wall, cpu = _timed(go, spec.get("repeats", 1))
+    return {
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "robot_steps_per_s": n * steps / wall,
+        "ns_per_robot_step": wall / (n * steps) * 1e9,
+        "cpu_ns_per_robot_step": cpu / (n * steps) * 1e9,
+    }
+
+
+def case_irsim(spec: dict) -> dict:
+    from baselines import irsim_rate
+
+    return irsim_rate(spec["n"], spec["steps"])
+
+
+def case_paper_circle(spec: dict) -> dict:
+    """paper-circle (10 trucks, 60 s, dt 10 ms) in process, after warm-up."""
+    sim = Simulation("paper-circle")
+    s0, total = sim.state, sim.scenario.steps
+    stride = sim.scenario.record_stride
+    out: dict = {"steps": total, "record_stride": stride}
+    fused = replace(sim.model, backend="numba")
+    engine.advance(fused, s0, stride)  # warm-up
+
+    def chunks():
+        s = s0
+        while s.step < total:
+            s, _ = engine.advance(fused, s, min(stride, total - s.step))
+
+    def stepwise():
+        s = s0
+        for _ in range(total):
+            s, _ = engine.step(fused, s)
+
+    for name, fn in (("fused_chunks", chunks), ("fused_steps", stepwise)):
+        wall, _ = _timed(fn, 3)
+        out[name] = {"wall_s": wall, "realtime_factor": total * sim.model.dt / wall}
+    wall, _ = _timed(lambda: engine.advance(fused, s0, total), 3)
+    out["fused_one_call"] = {"wall_s": wall, "realtime_factor": total * sim.model.dt / wall}
+    reference = replace(sim.model, backend="numpy")
+    n_np = spec.get("numpy_steps", total)
+    engine.step(reference, s0)
+    wall, _ = _timed(lambda: engine.advance(reference, s0, n_np), 1)
+    out["numpy"] = {
+        "steps_timed": n_np,
+        "wall_s": wall * total / n_np,
+        "realtime_factor": n_np * sim.model.dt / wall,
+    }
+    from swarmfield.run import run
+
+    def whole_run():
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            run("paper-circle", Path(tmp) / "run", plots=False)
+
+    whole_run()
+    wall, _ = _timed(whole_run, 2)
+    out["run_no_plots"] = {"wall_s": wall, "realtime_factor": total * sim.model.dt / wall}
+    return out
+
+
+def case_big_scenario(spec: dict) -> dict:
+    """10⁵ rc_trucks, 1 s at dt 10 ms, a disc at ~1 robot per 10 ft²: fused vs cKDTree."""
+    from baselines import ckdtree_step
+
+    n = spec["n"]
+    radius = math.sqrt(n * 10.0 / math.pi)
+    sim = Simulation(swarm_scenario(n, "rc_truck", radius=radius))
+    fused = replace(sim.model, backend="numba")
+    s0, total = sim.state, sim.scenario.steps
+    engine.advance(fused, s0, 1)
+    wall, cpu = _timed(lambda: engine.advance(fused, s0, total), 1)
+    kd_steps = spec.get("ckdtree_steps", 3)
+    ckdtree_step(sim.model, s0)
+
+    def kd():
+        s = s0
+        for _ in range(kd_steps):
+            s = ckdtree_step(sim.model, s)
+
+    kd_wall, _ = _timed(kd, 1)
+    return {
+        "n": n,
+        "radius_ft": radius,
+        "steps": total,
+        "fused_wall_s": wall,
+        "fused_cpu_s": cpu,
+        "fused_robot_steps_per_s": n * total / wall,
+        "ckdtree_steps_timed": kd_steps,
+        "ckdtree_wall_s": kd_wall * total / kd_steps,
+        "ckdtree_robot_steps_per_s": n * kd_steps / kd_wall,
+        "speedup": kd_wall * total / kd_steps / wall,
+    }
+
+
+def case_first_call(spec: dict) -> dict:
+    """First step of paper-circle, then the threaded driver's first call (the caller points
+    NUMBA_CACHE_DIR at an empty directory for a cold cache; ``startup_s`` holds the imports)."""
+    t0 = time.perf_counter()
+    sim = Simulation("paper-circle")
+    model = replace(sim.model, backend="numba")
+    t1 = time.perf_counter()
+    engine.step(model, sim.state)
+    t2 = time.perf_counter()
+    from swarmfield import compiled
+    from swarmfield.compiled import threaded
+
+    args, _ = compiled.kernel_args(model, sim.state, 1)
+    threaded.run(args, 2)
+    t3 = time.perf_counter()
+    return {
+        "model_s": t1 - t0,
+        "serial_first_step_s": t2 - t1,
+        "threaded_first_step_s": t3 - t2,
+        "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "(default: __pycache__)"),
+    }
+
+
+CASES = {
+    "scaling": case_scaling,
+    "irsim": case_irsim,
+    "paper_circle": case_paper_circle,
+    "big_scenario": case_big_scenario,
+    "first_call": case_first_call,
+}
+
+
+def main() -> None:
+    t_start = time.perf_counter()
+    # BENCH_T0: time.time() when run.py started this process: spawn + interpreter + imports
+    t_import = time.time() - float(os.environ.get("BENCH_T0", time.time()))
+    spec = json.loads(sys.argv[1])
+    base = vm("VmRSS")
+    result = CASES[spec["case"]](spec)
+    result.update(
+        {
+            "peak_rss_mib": vm("VmHWM"),
+            "rss_after_imports_mib": base,
+            "numba_threads": __import__("numba").get_num_threads(),
+            "case_wall_s": time.perf_counter() - t_start,
+            "startup_s": t_import,
+        }
+    )
+    print(json.dumps({"spec": spec, "result": result}, default=float))
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    main()
