@@ -292,3 +292,12 @@ def test_advance_checks_its_arguments():
             engine.advance(model, s0, 0)
     with pytest.raises(ValueError, match="columns"):
         engine.advance(fused, replace(s0, x=s0.x[:, :4]), 1)
+
+
+def test_numba_backend_on_an_unsupported_model_fails_at_load_time():
+    from swarmfield.scenario.build import build_model
+    from swarmfield.scenario.load import ScenarioError, load_scenario
+
+    sc = load_scenario("paper-circle", overrides=["engine.backend=numba", "mode=literal"])
+    with pytest.raises(ScenarioError, match="engine.backend = 'numba': the compiled step"):
+        build_model(sc)

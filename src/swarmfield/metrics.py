@@ -339,24 +339,29 @@ def per_robot_window(traj: pd.DataFrame, ref: pd.DataFrame, t0: float) -> pd.Dat
     r = ref.set_index("t").loc[w["t"], ["center_x", "center_y"]].to_numpy()
     dx = w["x"].to_numpy() - r[:, 0]
     dy = w["y"].to_numpy() - r[:, 1]
-    d = pd.DataFrame(
+    robot = w["robot"].to_numpy()
+    t = w["t"].to_numpy()
+    rad = np.hypot(dx, dy)
+    th = np.arctan2(dy, dx)
+    # Vectorised over robots (no per-robot Python): sort by (robot, t), then reduce segments.
+    order = np.lexsort((t, robot))
+    robot, t, rad, th = robot[order], t[order], rad[order], th[order]
+    starts = np.flatnonzero(np.concatenate(([True], robot[1:] != robot[:-1])))
+    ends = np.concatenate((starts[1:], [robot.size])) - 1
+    step = np.diff(th, prepend=th[:1])
+    step = np.mod(step + np.pi, 2.0 * np.pi) - np.pi  # what np.unwrap adds, per sample
+    step[starts] = 0.0
+    turned = np.add.reduceat(step, starts)
+    span = t[ends] - t[starts]
+    rate = np.divide(turned, span, out=np.zeros_like(turned), where=span > 0)
+    out = pd.DataFrame(
         {
-            "robot": w["robot"].to_numpy(),
-            "t": w["t"].to_numpy(),
-            "r": np.hypot(dx, dy),
-            "th": np.arctan2(dy, dx),
-        }
+            "radius_range_ft": np.maximum.reduceat(rad, starts) - np.minimum.reduceat(rad, starts),
+            "angular_rate_rad_s": rate,
+        },
+        index=pd.Index(robot[starts], name="robot"),
     )
-
-    def one(g: pd.DataFrame) -> pd.Series:
-        th = np.unwrap(g["th"].to_numpy())
-        span = g["t"].iloc[-1] - g["t"].iloc[0]
-        rate = (th[-1] - th[0]) / span if span > 0 else 0.0
-        return pd.Series(
-            {"radius_range_ft": g["r"].max() - g["r"].min(), "angular_rate_rad_s": rate}
-        )
-
-    return d.groupby("robot", sort=True)[["t", "r", "th"]].apply(one)
+    return out
 
 
 def convergence(series: pd.DataFrame, target_radius: float, window: float = 10.0) -> float | None:

@@ -301,10 +301,18 @@ def _loop(
         while sim.state.step < total and stop.signum is None:
             sim.apply_due_events()
             state = sim.state
-            diag = sim.advance()
-            if state.step % stride == 0 and rec.wants(state.step):
+            k = state.step
+            if k % stride == 0 and rec.wants(k):
+                diag = sim.advance()  # one step: its diagnostics belong to the recorded state
                 _record(rec, sim, state, diag)
-            if progress is not None and sim.state.step % 100 == 0:
+            else:
+                # Up to the next recorded frame or event, in one (compiled) call.
+                until = min((k // stride + 1) * stride, total)
+                ev = sim.next_event_step()
+                if ev is not None and ev > k:
+                    until = min(until, ev)
+                sim.advance_many(until - k)
+            if progress is not None:
                 progress(sim.t, total * sc.dt)
         end = sim.state.step
         if stop.signum is None and end % stride == 0 and rec.wants(end):

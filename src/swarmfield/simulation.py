@@ -91,6 +91,31 @@ class Simulation:
         self.diagnostics = diag
         return diag
 
+    def advance_many(self, n: int) -> Diagnostics:
+        """``n`` steps with no event in between, in one call of :func:`engine.advance` (the
+        compiled backend runs them all in compiled code); the same states as ``n`` calls of
+        :meth:`advance`. Returns the diagnostics of the last step."""
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            new, diag = engine.advance(self.model, self.state, int(n))
+        problem = engine.nonfinite_report(self.model, new)
+        if problem is not None:
+            taken = new.step - self.state.step
+            if taken > 1:  # the last finite state, bitwise as the step-by-step run had it
+                with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+                    self.state = engine.advance(self.model, self.state, taken - 1)[0]
+            raise NonFiniteStateError(
+                f"{problem}; {engine.explain_nonfinite(self.model, self.state)}"
+            )
+        self.state = new
+        self.diagnostics = diag
+        return diag
+
+    def next_event_step(self) -> int | None:
+        """The step at which the next scheduled event applies (None when there is none)."""
+        if self.event_index >= len(self.events):
+            return None
+        return events.event_step(self.events[self.event_index].at, self.model.dt)
+
     def step(self, n: int = 1) -> SwarmState:
         """Advance ``n`` steps (applying scheduled events between them); return the state."""
         for _ in range(int(n)):

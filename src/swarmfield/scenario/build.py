@@ -99,7 +99,7 @@ def build_model(sc: Scenario) -> Model:
         gain=t.gain,
     )
     obstacles = sc.obstacles
-    return Model(
+    model = Model(
         formation=build_formation(sc),
         reference=build_reference(sc),
         vehicle=build_vehicle(sc),
@@ -111,6 +111,15 @@ def build_model(sc: Scenario) -> Model:
         auto_fraction=auto,
         backend=sc.engine.backend,
     )
+    if sc.engine.backend == "numba":  # fail before any work, not at the first step
+        from swarmfield.compiled import unsupported
+
+        reason = unsupported(model)
+        if reason is not None:
+            raise ScenarioError(
+                f"engine.backend = 'numba': the compiled step does not support {reason}"
+            )
+    return model
 
 
 def spawn_positions(spawn: Spawn, count: int, rng: np.random.Generator) -> np.ndarray:

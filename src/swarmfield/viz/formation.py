@@ -36,6 +36,20 @@ def new_axes(ax: Axes | None, size: tuple[float, float] = (6.0, 6.0)) -> tuple[F
     return fig, fig.add_subplot(1, 1, 1)
 
 
+#: Robots whose paths a plot draws at most; beyond it, an evenly spread subset by id (the
+#: final positions of every robot are still drawn, as one collection).
+MAX_PATHS = 200
+
+
+def path_subset(traj: pd.DataFrame, max_paths: int = MAX_PATHS) -> pd.DataFrame:
+    """The rows of at most ``max_paths`` robots, evenly spread over the ids (all when fewer)."""
+    ids = np.unique(traj["robot"].to_numpy())
+    if ids.size <= max_paths:
+        return traj
+    keep = ids[np.linspace(0, ids.size - 1, max_paths).round().astype(np.int64)]
+    return traj[traj["robot"].isin(keep)]
+
+
 def band_outline(
     center: np.ndarray, heading: float, params: FormationParams, radius: float, n: int = 256
 ) -> np.ndarray:
@@ -62,18 +76,24 @@ def plot_formation(
     ax: Axes | None = None,
     title: str | None = None,
 ) -> PlotResult:
-    """Paths of every robot, final positions, the centre's path and the final band."""
+    """Paths of every robot (at most :data:`MAX_PATHS`), final positions, the centre's path
+    and the final band."""
     fig, ax = new_axes(ax)
     res = PlotResult(fig, ax)
-    for _robot, g in traj.groupby("robot", sort=True):
+    many = traj["robot"].nunique() > MAX_PATHS
+    for _robot, g in path_subset(traj).groupby("robot", sort=True):
         g = g[g["alive"]]
         if g.empty:
             continue
         (ln,) = ax.plot(g["x"], g["y"], lw=0.8, alpha=0.7)
         res.lines.append(ln)
-        res.markers.append(
-            ax.plot(g["x"].iloc[-1], g["y"].iloc[-1], "o", color=ln.get_color(), ms=5)[0]
-        )
+        if not many:
+            res.markers.append(
+                ax.plot(g["x"].iloc[-1], g["y"].iloc[-1], "o", color=ln.get_color(), ms=5)[0]
+            )
+    if many:  # one collection for every robot's final position
+        fin = traj[(traj["t"] == traj["t"].max()) & traj["alive"]]
+        res.markers.append(ax.plot(fin["x"], fin["y"], ".", color="C0", ms=1.0)[0])
     res.lines.append(ax.plot(ref["center_x"], ref["center_y"], "k--", lw=0.8, label="centre")[0])
     last = ref.iloc[-1]
     c = np.array([last["center_x"], last["center_y"]])

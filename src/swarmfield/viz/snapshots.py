@@ -16,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Circle
 
 from swarmfield.fields.formation import FormationParams
-from swarmfield.viz.formation import PlotResult, band_outline, new_axes
+from swarmfield.viz.formation import PlotResult, band_outline, new_axes, path_subset
 
 #: Marker and colour of each snapshot, in order t_b, t_m, t_f (more snapshots cycle).
 STYLES = (("o", "C0"), ("s", "C1"), ("^", "C3"), ("D", "C2"), ("v", "C4"))
@@ -69,7 +69,7 @@ def plot_snapshots(
     """
     fig, ax = new_axes(ax, size=(8.0, 5.0))
     res = PlotResult(fig, ax)
-    for _robot, g in traj.groupby("robot", sort=True):
+    for _robot, g in path_subset(traj).groupby("robot", sort=True):
         g = g[g["alive"]]
         if g.empty:
             continue
