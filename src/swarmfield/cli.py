@@ -182,7 +182,10 @@ def validate(
 
     sc = load_scenario(file, overrides=list(set_ or []))
     build_model(sc)
-    out.print(f"{file}: ok ({sc.swarm.n} robots, {sc.steps} steps of {sc.dt} s, mode {sc.mode})")
+    out.print(
+        f"{file}: ok ({sc.swarm.n} robots, {sc.steps} steps of {sc.dt} s, mode {sc.mode})",
+        soft_wrap=True,
+    )
 
 
 @app.command()
