@@ -37,7 +37,8 @@ from pydantic import BaseModel, ValidationError
 from swarmfield.engine import Model, SwarmState
 from swarmfield.reference import PathReference
 from swarmfield.scenario.build import build_model, spawn_headings, spawn_positions
-from swarmfield.scenario.load import ScenarioError, format_error, validate
+from swarmfield.scenario.errors import format_error
+from swarmfield.scenario.load import ScenarioError, validate
 from swarmfield.scenario.schema import (
     Addition,
     Event,
