@@ -111,14 +111,14 @@ class Result:
         atomic_write_json(self.run_dir / "metrics.json", m)
         return m
 
-    def plot(self, ax=None):  # -> PlotResult
+    def plot(self, ax=None, traj=None, ref=None):  # -> PlotResult
         """Fig. 4-style plot of the run (see :func:`swarmfield.viz.formation.plot_formation`)."""
         from swarmfield.viz.formation import plot_formation
 
         sc = self.scenario
         return plot_formation(
-            self.trajectory(),
-            self.reference(),
+            self.trajectory() if traj is None else traj,
+            self.reference() if ref is None else ref,
             build_formation(sc),
             self.ring_radius,
             obstacles=[(o.center, o.radius) for o in sc.obstacles],
@@ -159,7 +159,7 @@ class Result:
         and return the paths written."""
         traj, ref = self.trajectory(), self.reference()
         figures = {
-            "formation.png": (self.plot().figure, 120),
+            "formation.png": (self.plot(traj=traj, ref=ref).figure, 120),
             "snapshots.png": (self.plot_snapshots(traj=traj, ref=ref).figure, 110),
             "metrics.png": (self.plot_metrics(self.series(traj, ref)).figure, 90),
         }
