@@ -80,16 +80,7 @@ class Simulation:
     # -- stepping -----------------------------------------------------------------------------
     def advance(self) -> Diagnostics:
         """One step; returns the diagnostics of the command at the state before the step."""
-        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-            new, diag = engine.step(self.model, self.state)
-        problem = engine.nonfinite_report(self.model, new)
-        if problem is not None:
-            raise NonFiniteStateError(
-                f"{problem}; {engine.explain_nonfinite(self.model, self.state)}"
-            )
-        self.state = new
-        self.diagnostics = diag
-        return diag
+        return self.advance_many(1)
 
     def advance_many(self, n: int) -> Diagnostics:
         """``n`` steps with no event in between, in one call of :func:`engine.advance` (the
