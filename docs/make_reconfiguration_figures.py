@@ -3,8 +3,8 @@
     .venv/bin/python docs/make_reconfiguration_figures.py [NAME ...]
     .venv/bin/python docs/make_reconfiguration_figures.py --sweep
 
-Runs each ``reconfigure-*`` preset (and the issue-6 acceptance scenario) into a temporary
-directory, measures recovery with :mod:`swarmfield.recovery` and writes
+Runs each ``reconfigure-*`` preset (and the acceptance scenario of docs/reconfiguration.md)
+into a temporary directory, measures recovery with :mod:`swarmfield.recovery` and writes
 ``docs/figures/reconfigure-NAME.png``; prints the recovery table of each as Markdown.
 ``--sweep`` prints the table comparing choices of ``avoidance.auto_fraction``.
 """
@@ -29,7 +29,7 @@ FIGURES = Path(__file__).parent / "figures"
 
 
 def acceptance() -> dict:
-    """Issue 6, "done when": paper-circle with D = "auto" (f = 0.9), loss of 2, addition of 3,
+    """The acceptance scenario: paper-circle with D = "auto" (f = 0.9), loss of 2, addition of 3,
     then d_c raised to 15 ft."""
     d = read_file(preset_path("paper-circle"))
     d.update(name="reconfigure-acceptance", duration=80.0)

@@ -1,4 +1,4 @@
-"""Crash-safe streamed output (issue 4, item 3).
+"""Crash-safe streamed output.
 
 - SIGKILL at random moments (fixed seeds for the delays): every chunk the manifest names reads
   back with pyarrow and matches its checksum, the whole dataset directory reads, and every
@@ -7,6 +7,8 @@
 - A full disk, simulated in the writer and (where user namespaces allow it) real on a tiny
   tmpfs, is reported as "disk full …" with a non-zero status and the committed data intact.
 
+The child runs are gated (:class:`helpers.GatedRun`): each waits after every commit until the
+test lets it go on, so a kill lands mid-run on a fast machine as on a slow one.
 ``SWARMFIELD_KILLS=50 pytest tests/test_crash.py -s`` runs a longer kill battery and prints
 what each kill left.
 """
@@ -29,6 +31,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 import pytest
+from helpers import GatedRun, ReferenceRun, bits
 from typer.testing import CliRunner
 
 from swarmfield.cli import app
@@ -52,30 +55,13 @@ chunk_frames = 5
 """
 
 
-class Reference:
-    """An uninterrupted run of SCENARIO, in this process."""
-
-    def __init__(self, root: Path) -> None:
-        self.scenario = root / "crash.toml"
-        self.scenario.write_text(SCENARIO)
-        self.dir = root / "reference"
-        run(self.scenario, self.dir, plots=False)
-        self.table = read_committed(self.dir).sort_by([("t", "ascending"), ("robot", "ascending")])
-        self.times = np.unique(self.table.column("t").to_numpy())
-        self.hash = content_hash(self.dir)
-
-
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Reference:
-    return Reference(tmp_path_factory.mktemp("crash"))
+def reference(tmp_path_factory) -> ReferenceRun:
+    """An uninterrupted run of SCENARIO, in this process."""
+    return ReferenceRun(tmp_path_factory.mktemp("crash"), SCENARIO, "crash.toml")
 
 
-def _bits(col: pa.ChunkedArray) -> np.ndarray:
-    a = np.asarray(col.to_numpy())
-    return a.view(np.uint64) if a.dtype == np.float64 else a
-
-
-def assert_frames_match(table: pa.Table, ref: Reference) -> int:
+def assert_frames_match(table: pa.Table, ref: ReferenceRun) -> int:
     """Every row of ``table`` equals the reference row of the same (t, robot), bitwise; the
     frames are a prefix of the reference's (none missing in between, none doubled)."""
     table = table.sort_by([("t", "ascending"), ("robot", "ascending")])
@@ -86,11 +72,11 @@ def assert_frames_match(table: pa.Table, ref: Reference) -> int:
     assert table.num_rows == sub.num_rows, "a frame is partial or doubled"
     assert table.schema.names == sub.schema.names
     for name in table.schema.names:
-        assert np.array_equal(_bits(table.column(name)), _bits(sub.column(name))), name
+        assert np.array_equal(bits(table.column(name)), bits(sub.column(name))), name
     return int(times.size)
 
 
-def check_run_dir(out: Path, ref: Reference) -> dict:
+def check_run_dir(out: Path, ref: ReferenceRun) -> dict:
     """The invariants after a crash; returns what the crash left."""
     m = read_manifest(out)  # valid JSON (it is written atomically) …
     assert m is not None and m["format"] == "swarmfield-run/1"
@@ -117,30 +103,9 @@ def check_run_dir(out: Path, ref: Reference) -> dict:
     return {"frames": committed, "unnamed": seen - committed, "stray": stray, "done": m["complete"]}
 
 
-def start(ref: Reference, out: Path, *extra: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "swarmfield", "run", str(ref.scenario), "--out", str(out)]
-    return subprocess.Popen(
-        [*cmd, "--no-plots", *extra],
-        cwd=out.parent,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-
-
-def wait_for_frames(proc: subprocess.Popen, out: Path, frames: int, timeout: float = 120) -> None:
-    """Wait until the run has committed ``frames`` frames (0: until its manifest exists)."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        assert proc.poll() is None, proc.communicate()
-        try:
-            m = read_manifest(out)
-        except Exception:  # noqa: BLE001 (not written yet)
-            m = None
-        if m is not None and m["frames"] >= frames:
-            return
-        time.sleep(0.002)
-    raise AssertionError("the run did not start")
+def start(ref: ReferenceRun, out: Path, *extra: str) -> GatedRun:
+    """The CLI run of ``ref``'s scenario into ``out``, stopped after its first commit."""
+    return GatedRun([str(ref.scenario), "--out", str(out), "--no-plots", *extra], out.parent)
 
 
 def test_sigkill_at_random_moments_loses_no_committed_frame(tmp_path, reference):
@@ -148,30 +113,32 @@ def test_sigkill_at_random_moments_loses_no_committed_frame(tmp_path, reference)
     report = []
     for k in range(KILLS):
         out = tmp_path / f"kill-{k}"
-        proc = start(reference, out)
-        # Let it commit a random number of frames, then kill at a random moment of the next
-        # chunk's compute-and-commit (a chunk takes ~40 ms here, most of it in fsync).
-        wait_for_frames(proc, out, rng.randrange(0, reference.times.size - 20))
+        child = start(reference, out)
+        # Let it commit a random number of frames, then let it compute and commit the next
+        # chunk and kill it at a random moment of that (a chunk takes ~40 ms here, most of it
+        # in fsync; on a faster machine the kill finds it waiting after the commit).
+        child.advance_to(rng.randrange(0, reference.times.size - 20))
+        child.go()
         time.sleep(rng.uniform(0.0, 0.05))
-        proc.kill()
-        rc = proc.wait(timeout=60)
+        child.proc.kill()
+        rc, _ = child.finish(timeout=60)
         left = check_run_dir(out, reference)
         report.append((k, rc, left))
     print(f"\n{KILLS} SIGKILLs, frames committed of {reference.times.size}:")
     for k, rc, left in report:
         print(f"  kill {k}: rc {rc}, {left}")
     assert all(rc == -signal.SIGKILL for _, rc, _ in report)
-    assert sum(not left["done"] for _, _, left in report) >= 0.8 * KILLS  # killed mid-run
+    assert not any(left["done"] for _, _, left in report)  # every kill was mid-run
 
 
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_commits_the_chunk_writes_metrics_and_exits(tmp_path, reference, sig, status):
     out = tmp_path / "run"
-    proc = start(reference, out)
-    wait_for_frames(proc, out, 20)
-    proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == status, stderr
+    child = start(reference, out)
+    child.advance_to(20)  # stopped after a commit: far from the end, whatever the speed
+    child.proc.send_signal(sig)
+    rc, stderr = child.finish(timeout=60)
+    assert rc == status, stderr
     assert stderr.strip().splitlines() == [
         f"interrupted: the committed frames and their metrics are in {out}; "
         f"continue with `swarmfield run --resume {out}`"

@@ -1,4 +1,4 @@
-"""Events (issue 6): validation, the Simulation API, determinism, recording, and recovery."""
+"""Events: validation, the Simulation API, determinism, recording, and recovery."""
 
 from __future__ import annotations
 
@@ -7,12 +7,13 @@ import signal
 
 import numpy as np
 import pytest
+from helpers import min_separation
 from numpy.testing import assert_array_equal
 
 from swarmfield import events
 from swarmfield.engine import SwarmState
 from swarmfield.fields.formation import ring_radius
-from swarmfield.recovery import event_kind, min_separation, recovery_metrics
+from swarmfield.recovery import event_kind, recovery_metrics
 from swarmfield.run import RunInterrupted, run
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.load import ScenarioError, load_scenario, preset_path, read_file
@@ -36,7 +37,7 @@ def small(**extra) -> dict:
     return d
 
 
-#: The issue's acceptance scenario: loss of 2, addition of 3, then d_c raised to 15 ft.
+#: The acceptance scenario of docs/reconfiguration.md: loss of 2, addition of 3, then d_c 15 ft.
 ACCEPTANCE_EVENTS = [
     {"at": 20.0, "remove": [3, 7]},
     {"at": 40.0, "add": {"count": 3, "positions": [[25.0, 0.0], [-25.0, 0.0], [0.0, 25.0]]}},
@@ -333,7 +334,7 @@ def test_resume_after_interrupt_with_events_is_bitwise_equal(tmp_path):
     assert resumed.equals(whole)
 
 
-# -- the acceptance scenario of issue 6 ----------------------------------------------------------
+# -- the acceptance scenario of docs/reconfiguration.md -----------------------------------------
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import ellipse_points, recording, ring
 
 from swarmfield import metrics as M
 from swarmfield.fields.formation import FormationParams
@@ -15,13 +16,6 @@ CIRCLE = FormationParams(
 ELLIPSE = FormationParams(
     widths=(2.3979, 0.0953), d_c=20.0, alpha_out=0.2, alpha_perp=0.001, alpha_in=30.0
 )
-
-
-def ellipse_points(a: float, b: float, n: int, angle: float = 0.0, center=(0.0, 0.0)):
-    s = 2 * np.pi * np.arange(n) / n + 0.3
-    p = np.stack([a * np.cos(s), b * np.sin(s)], axis=1)
-    c, sn = np.cos(angle), np.sin(angle)
-    return p @ np.array([[c, -sn], [sn, c]]).T + np.asarray(center)
 
 
 @pytest.mark.parametrize("angle", [0.0, 0.4, np.pi / 2, -1.2])
@@ -143,30 +137,14 @@ def test_frame_metrics_ring():
 
 def _recording(n_frames=50, dt=0.1, offset=0.5):
     """A ring of 10 robots carried along +x at 2 ft/s, 'offset' ft left of the path."""
-    th = 2 * np.pi * np.arange(10) / 10
-    rows, refs = [], []
-    for k in range(n_frames):
-        t = k * dt
-        c = np.array([2.0 * t, 0.0])
-        for i in range(10):
-            rows.append(
-                {
-                    "t": t,
-                    "robot": i,
-                    "x": c[0] + 10 * np.cos(th[i]),
-                    "y": c[1] + offset + 10 * np.sin(th[i]),
-                    "heading": 0.0,
-                    "speed": 2.0,
-                    "alive": True,
-                    "nearest": 6.18,
-                    "clearance": np.inf,
-                }
-            )
-        refs.append({"t": t, "center_x": c[0], "center_y": c[1], "heading": 0.0})
-    return pd.DataFrame(rows), pd.DataFrame(refs)
+    frames = [
+        (k * dt, ring(10, 10.0, phase=0.0, center=(2.0 * k * dt, offset))) for k in range(n_frames)
+    ]
+    traj, ref = recording(frames, center=lambda t: (2.0 * t, 0.0), speed=2.0, nearest=6.18)
+    return traj, ref
 
 
-def test_time_series_and_summary_keys():
+def test_time_series_and_summary_values():
     traj, ref = _recording()
     limits = M.VehicleLimits(max_speed=20.0, wheelbase=0.5, steer_limit=np.deg2rad(30))
     s = M.time_series(traj, ref, CIRCLE, 10.0, limits=limits)
@@ -174,26 +152,85 @@ def test_time_series_and_summary_keys():
     assert np.allclose(s["cross_track_ft"], 0.5)
     assert np.allclose(s["turn_limit_fraction"], 0.0)  # straight lines: no steering
     m = M.summarize(s, traj, ref, target_radius=10.0, goal=np.array([9.8, 0.0]), limits=limits)
-    # Keys metrics.json has always had stay.
-    for key in (
-        "ring_radius_target_ft",
-        "final_ring_radius_mean_ft",
-        "final_band_error_rms_ft",
-        "final_angular_gap_min_deg",
-        "final_angular_gap_max_deg",
-        "min_separation_ft",
-        "min_obstacle_clearance_ft",
-        "max_speed_ft_s",
-        "final_same_circling_direction",
-        "final_alive_count",
-        "duration_s",
-    ):
-        assert key in m
+    # Each robot is at (10 cos θ, 10 sin θ + 0.5) from the centre, every frame.
+    th = 2 * np.pi * np.arange(10) / 10
+    rho = np.hypot(10 * np.cos(th), 10 * np.sin(th) + 0.5)
+    bearings = np.sort(np.mod(np.arctan2(10 * np.sin(th) + 0.5, 10 * np.cos(th)), 2 * np.pi))
+    gaps = np.degrees(np.diff(np.concatenate([bearings, [bearings[0] + 2 * np.pi]])))
+    assert m["ring_radius_target_ft"] == 10.0
+    assert m["final_ring_radius_mean_ft"] == pytest.approx(rho.mean(), rel=1e-12)
+    assert m["final_ring_radius_std_ft"] == pytest.approx(rho.std(), rel=1e-9)
+    assert m["final_band_error_rms_ft"] == pytest.approx(np.sqrt(np.mean((rho - 10) ** 2)))
+    assert m["final_angular_gap_min_deg"] == pytest.approx(gaps.min(), rel=1e-9)
+    assert m["final_angular_gap_max_deg"] == pytest.approx(gaps.max(), rel=1e-9)
+    assert m["final_band_coverage_gap_max_deg"] == pytest.approx(gaps.max(), rel=1e-9)
+    assert m["final_band_within_15pct_fraction"] == 1.0
+    assert m["final_band_coverage"] == pytest.approx(36.0 / gaps.max(), rel=1e-9)
+    assert m["min_separation_ft"] == 6.18 and m["final_min_separation_ft"] == 6.18
+    assert m["min_obstacle_clearance_ft"] is None  # clearance null: no obstacles
+    assert m["max_speed_ft_s"] == 2.0
+    assert m["final_alive_count"] == 10 and m["duration_s"] == pytest.approx(4.9)
+    assert m["final_same_circling_direction"] is False  # carried along, not circling
+    assert m["band_tol_ft"] == 0.5
     assert m["time_to_converge_s"] == 0.0  # band error 0.35 ft rms <= 0.5 ft from the start
     assert m["converged_cross_track_max_ft"] == pytest.approx(0.5)
     assert m["final_centroid_to_goal_ft"] == pytest.approx(0.5)
     assert m["speed_limit_time_s"] == 0.0
     assert m["steer_limit_time_s"] == 0.0
+
+
+def test_band_coverage_gap_counts_only_robots_near_the_band():
+    # Three robots on the band at 0°, 90°, 180°, a fourth far inside it at 45°.
+    xy = np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0], [3.0, 3.0]])
+    m = M.frame_metrics(xy, np.zeros(2), 0.0, CIRCLE, 10.0)
+    assert m["band_coverage_gap_max_deg"] == pytest.approx(180.0)
+    assert m["band_within_15pct_fraction"] == 0.75
+    assert m["angular_gap_min_deg"] == pytest.approx(45.0)  # all four bearings count here
+    # 15 % of r*: 11.4 ft is near the band, 11.6 ft is not.
+    near = M.frame_metrics(np.array([[11.4, 0.0], [-11.6, 0.0]]), np.zeros(2), 0.0, CIRCLE, 10.0)
+    assert near["band_within_15pct_fraction"] == 0.5
+    assert near["band_coverage_gap_max_deg"] == 360.0  # fewer than two near the band
+    # On an ellipse the gaps are taken where the band is a circle: even in the parameter angle.
+    b = 20.0 * np.sqrt(0.0953 / 2.3979)
+    even = M.frame_metrics(ellipse_points(b, 20.0, 8), np.zeros(2), 0.0, ELLIPSE, 20.0)
+    assert even["band_coverage_gap_max_deg"] == pytest.approx(45.0, abs=1e-9)
+    # No band (r* = 0): not measured.
+    assert "band_coverage_gap_max_deg" not in M.frame_metrics(xy, np.zeros(2), 0.0, CIRCLE, 0.0)
+
+
+def test_frame_metrics_skip_null_neighbours_and_clearances():
+    xy = ring(3, 10.0)
+    nan = np.full(3, np.nan)
+    m = M.frame_metrics(xy, np.zeros(2), 0.0, CIRCLE, 10.0, nearest=nan, clearance=nan)
+    assert "min_separation_ft" not in m and "min_clearance_ft" not in m
+    m = M.frame_metrics(
+        xy, np.zeros(2), 0.0, CIRCLE, 10.0, nearest=np.array([np.nan, 4.0, 5.0]), clearance=nan
+    )
+    assert m["min_separation_ft"] == 4.0
+
+
+def test_series_follow_a_formation_schedule():
+    """A set event at 1 s changes d_c: each frame is measured against the r* then in force."""
+    big = FormationParams(
+        widths=(3.091, 3.091), d_c=15.0, alpha_out=0.2, alpha_perp=0.001, alpha_in=1
+    )
+    sched = M.FormationSchedule((-np.inf, 1.0), (CIRCLE, big))
+    r0, r1 = sched.targets
+    assert r0 == pytest.approx(10.4478, abs=1e-4) and r1 == pytest.approx(15.1837, abs=1e-4)
+    frames = [(0.5 * k, ring(6, r0 if 0.5 * k < 1.0 else r1)) for k in range(5)]
+    traj, ref = recording(frames)
+    s = M.time_series(traj, ref, sched)
+    assert s["ring_radius_target_ft"].tolist() == [r0, r0, r1, r1, r1]
+    assert np.allclose(s["band_error_rms_ft"], 0.0) and (s["band_fraction"] == 1.0).all()
+    assert (
+        s["band_tol_ft"].tolist() == [pytest.approx(0.05 * r0)] * 2 + [pytest.approx(0.05 * r1)] * 3
+    )
+    m = M.summarize(s, traj, ref)
+    assert m["ring_radius_target_ft"] == r1 and m["band_tol_ft"] == pytest.approx(0.05 * r1)
+    assert m["time_to_converge_s"] == 0.0
+    # Against the starting ring only, the same recording looks wrong after 1 s.
+    wrong = M.time_series(traj, ref, CIRCLE)
+    assert wrong["band_fraction"].tolist() == [1.0, 1.0, 0.0, 0.0, 0.0]
 
 
 def test_turn_saturation_of_a_truck_circling_at_the_limit():

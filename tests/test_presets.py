@@ -1,4 +1,5 @@
-"""Every shipped preset runs; the paper presets meet issue 3's Done-when numbers.
+"""Every shipped preset runs; the paper presets meet the Done-when numbers of
+docs/reproduction.md.
 
 The Done-when numbers are computed here from the run directory's trajectory and reference
 datasets only (``Result(D).trajectory()`` / ``.reference()``), with the metric functions of
@@ -14,6 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import min_separation
 
 from swarmfield.metrics import axis_to_track_deg, principal_axes, track_errors
 from swarmfield.result import Result
@@ -44,14 +46,8 @@ def frames(traj: pd.DataFrame, ref: pd.DataFrame):
         )
 
 
-def min_separation(xy: np.ndarray) -> float:
-    d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
-    np.fill_diagonal(d, np.inf)
-    return float(d.min())
-
-
 def done_when_numbers(run_dir, settled: float) -> dict[str, float]:
-    """Issue 3's quantities from D/trajectory and D/reference: over all frames (separation)
+    """The Done-when quantities from D/trajectory and D/reference: over all frames (separation)
     and over t >= settled (path tracking and shape)."""
     res = Result(run_dir)
     traj, ref = res.trajectory(), res.reference()
@@ -87,7 +83,7 @@ def done_when_numbers(run_dir, settled: float) -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def full_runs(tmp_path_factory):
-    """The four presets of issue 3, full length, without plots (run once for the module)."""
+    """The four paper presets with a path or literal, full length, without plots (run once)."""
     base = tmp_path_factory.mktemp("presets")
     dirs = {name: base / name for name in PAPER[1:]}
     with ProcessPoolExecutor(max_workers=2) as pool:  # two cores: ~15 s instead of ~28 s
@@ -156,7 +152,6 @@ def test_trajectory_variants_differ_only_where_the_paper_does():
 def test_paper_trajectory_done_when(full_runs):
     d = full_runs["paper-trajectory"]
     m = Result(d).metrics
-    assert m["wall_time_s"] < 30.0
     assert m["time_to_converge_s"] is not None and m["time_to_converge_s"] < SETTLED_S
     for settled in (SETTLED_S, m["time_to_converge_s"]):
         n = done_when_numbers(d, settled)

@@ -1,11 +1,11 @@
-"""Recovery metrics (issue 6): per-frame measures, per-event recovery, and the shipped presets."""
+"""Recovery metrics: per-frame measures, per-event recovery, and the shipped presets."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 import pytest
-from scipy.spatial.distance import pdist
+from helpers import min_separation, ring
 
 from swarmfield import recovery
 from swarmfield.fields.formation import FormationParams, ring_radius
@@ -18,11 +18,6 @@ CIRCLE = FormationParams(
     widths=(3.091, 3.091), d_c=10.0, alpha_out=0.2, alpha_perp=1e-3, alpha_in=1
 )
 ELLIPSE = FormationParams(widths=(3.091, 1.0), d_c=10.0, alpha_out=0.2, alpha_perp=1e-3, alpha_in=1)
-
-
-def ring(n: int, r: float = 10.0, phase: float = 0.3) -> np.ndarray:
-    th = phase + 2 * np.pi * np.arange(n) / n
-    return np.stack([r * np.cos(th), r * np.sin(th)], axis=1)
 
 
 def test_gap_ratio_of_even_and_uneven_rings():
@@ -51,7 +46,7 @@ def test_gap_ratio_is_one_for_even_arc_spacing_on_an_ellipse():
 
 def test_min_separation_matches_all_pairs():
     xy = np.random.default_rng(3).normal(size=(40, 2)) * 10
-    assert recovery.min_separation(xy) == pytest.approx(pdist(xy).min())
+    assert recovery.min_separation(xy) == pytest.approx(min_separation(xy))
     assert recovery.min_separation(xy[:1]) == np.inf
 
 

@@ -1,6 +1,8 @@
-"""Checkpoint and resume (issue 4, item 4): ``run --resume`` after SIGKILL, after a crash at
-each point of a chunk's commit, and after SIGINT produces bitwise the trajectory of an
-uninterrupted run (same content hash; after SIGKILL even the same chunk files)."""
+"""Checkpoint and resume: ``run --resume`` after SIGKILL, after a crash at each point of a
+chunk's commit, and after SIGINT produces bitwise the trajectory of an uninterrupted run (same
+content hash; after SIGKILL even the same chunk files). Kills are gated
+(:class:`helpers.GatedRun`) so they land mid-run on any machine; SIGINT is sent at a chosen
+step (:class:`helpers.SigintAt`)."""
 
 from __future__ import annotations
 
@@ -11,15 +13,15 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import GatedRun, ReferenceRun, SigintAt
 from typer.testing import CliRunner
 
 from swarmfield import run as run_module
 from swarmfield.cli import app
-from swarmfield.record.recorder import Recorder, content_hash, read_manifest, verify
+from swarmfield.record.recorder import Recorder, read_manifest, verify
 from swarmfield.run import OutputDirError, RunInterrupted, run
 
 #: ``SWARMFIELD_RESUME_KILLS=20 pytest tests/test_resume.py -s`` for a longer battery.
@@ -39,44 +41,16 @@ chunk_frames = 5
 """
 
 
-def chunk_hashes(out: Path) -> list[str]:
-    m = read_manifest(out)
-    return [e["sha256"] for entries in m["datasets"].values() for e in entries]
-
-
-class Reference:
-    def __init__(self, root: Path, text: str = SCENARIO) -> None:
-        self.scenario = root / "scenario.toml"
-        self.scenario.write_text(text)
-        self.dir = root / "reference"
-        run(self.scenario, self.dir, plots=False)
-        self.hash = content_hash(self.dir)
-        self.ref_hash = content_hash(self.dir, "reference")
-        self.chunks = chunk_hashes(self.dir)
-
-    def assert_same(self, out: Path, *, same_chunks: bool) -> None:
-        assert read_manifest(out)["complete"] is True
-        assert verify(out) == []
-        assert content_hash(out) == self.hash
-        assert content_hash(out, "reference") == self.ref_hash
-        if same_chunks:  # same chunk boundaries: the files themselves are identical
-            assert chunk_hashes(out) == self.chunks
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> ReferenceRun:
+    return ReferenceRun(tmp_path_factory.mktemp("resume"), SCENARIO)
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Reference:
-    return Reference(tmp_path_factory.mktemp("resume"))
-
-
-@pytest.fixture(scope="module")
-def long_reference(tmp_path_factory) -> Reference:
-    """A longer run, so that a kill at a random moment lands before the end."""
+def long_reference(tmp_path_factory) -> ReferenceRun:
+    """A longer run (301 frames), so that kills spread over many chunks."""
     text = SCENARIO.replace("duration = 1.0", "duration = 3.0")
-    return Reference(tmp_path_factory.mktemp("resume-long"), text)
-
-
-def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "swarmfield", *args]
+    return ReferenceRun(tmp_path_factory.mktemp("resume-long"), text)
 
 
 def test_resume_after_sigkill_is_bitwise_identical(tmp_path, long_reference):
@@ -85,24 +59,17 @@ def test_resume_after_sigkill_is_bitwise_identical(tmp_path, long_reference):
     frames = []
     for k in range(KILLS):
         out = tmp_path / f"kill-{k}"
-        proc = subprocess.Popen(
-            _cli("run", str(reference.scenario), "--out", str(out), "--no-plots"),
-            cwd=tmp_path,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        target = rng.randrange(0, 200)  # of 301 frames committed before the kill, at least
-        while not (out / "manifest.json").exists() or read_manifest(out)["frames"] < target:
-            assert proc.poll() is None
-            time.sleep(0.002)
+        child = GatedRun([str(reference.scenario), "--out", str(out), "--no-plots"], tmp_path)
+        child.advance_to(rng.randrange(0, 200))  # of 301 frames committed before the kill
+        child.go()  # the next chunk: killed while computing or committing it, or after
         time.sleep(rng.uniform(0.0, 0.05))
-        proc.kill()
-        assert proc.wait(timeout=60) == -signal.SIGKILL
+        child.proc.kill()
+        assert child.finish(timeout=60)[0] == -signal.SIGKILL
         frames.append(read_manifest(out)["frames"])
         assert not read_manifest(out)["complete"]
         run(out=out, resume=True, plots=False)
         reference.assert_same(out, same_chunks=True)
-    print(f"\nresumed after SIGKILL with {frames} of 101 frames committed: identical")
+    print(f"\nresumed after SIGKILL with {frames} of 301 frames committed: identical")
 
 
 # A crash exactly at each step of a chunk's commit (chunk 4: frames at steps 20-24, its
@@ -156,28 +123,10 @@ def test_resume_after_a_crash_at_each_commit_step(tmp_path, reference, target, w
     assert not list(out.rglob(".*.tmp"))
 
 
-class _SigintAt:
-    """A Recorder that sends this process SIGINT when it records the frame at ``step``."""
-
-    def __init__(self, steps: set[int]) -> None:
-        self.steps = steps
-
-    def __call__(self, *args, **kwargs):
-        steps = self.steps
-
-        class Interrupting(Recorder):
-            def frame(self, *, step, **kw):
-                super().frame(step=step, **kw)
-                if step in steps:
-                    os.kill(os.getpid(), signal.SIGINT)
-
-        return Interrupting(*args, **kwargs)
-
-
 @pytest.mark.parametrize("steps", [{37}, {5, 60}, {99}, {100}], ids=str)
 def test_resume_after_sigint_is_identical(tmp_path, reference, monkeypatch, steps):
     out = tmp_path / "run"
-    monkeypatch.setattr(run_module, "Recorder", _SigintAt(steps))
+    monkeypatch.setattr(run_module, "Recorder", SigintAt(steps))
     with pytest.raises(RunInterrupted) as info:
         run(reference.scenario, out, plots=False)
     assert info.value.exit_status == 130
@@ -196,7 +145,7 @@ def test_resume_after_sigint_is_identical(tmp_path, reference, monkeypatch, step
 
 def test_cli_resume_after_sigint(tmp_path, reference, monkeypatch):
     out = tmp_path / "run"
-    monkeypatch.setattr(run_module, "Recorder", _SigintAt({64}))
+    monkeypatch.setattr(run_module, "Recorder", SigintAt({64}))
     args = ["run", str(reference.scenario), "--out", str(out), "--no-plots"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 130
@@ -228,7 +177,7 @@ EVENTS = SCENARIO.replace('name = "resume"', 'name = "events"') + textwrap.deden
 def test_resume_with_events_is_identical(tmp_path_factory, monkeypatch, step):
     ref = _events_reference(tmp_path_factory)
     out = tmp_path_factory.mktemp("events-run") / "run"
-    monkeypatch.setattr(run_module, "Recorder", _SigintAt({step}))
+    monkeypatch.setattr(run_module, "Recorder", SigintAt({step}))
     with pytest.raises(RunInterrupted):
         run(ref.scenario, out, plots=False)
     monkeypatch.undo()
@@ -236,12 +185,12 @@ def test_resume_with_events_is_identical(tmp_path_factory, monkeypatch, step):
     ref.assert_same(out, same_chunks=False)
 
 
-_EVENTS_REF: dict[str, Reference] = {}
+_EVENTS_REF: dict[str, ReferenceRun] = {}
 
 
-def _events_reference(factory) -> Reference:
+def _events_reference(factory) -> ReferenceRun:
     if "ref" not in _EVENTS_REF:
-        _EVENTS_REF["ref"] = Reference(factory.mktemp("events"), EVENTS)
+        _EVENTS_REF["ref"] = ReferenceRun(factory.mktemp("events"), EVENTS)
         traj = __import__("swarmfield").Result(_EVENTS_REF["ref"].dir).trajectory()
         assert traj.robot.nunique() == 8 and not traj[traj.robot == 1].alive.iloc[-1]
     return _EVENTS_REF["ref"]
@@ -278,7 +227,7 @@ def test_resume_before_the_first_chunk_starts_over(tmp_path, reference, monkeypa
 
 def test_resume_refuses_a_changed_run_directory(tmp_path, reference, monkeypatch):
     out = tmp_path / "run"
-    monkeypatch.setattr(run_module, "Recorder", _SigintAt({64}))
+    monkeypatch.setattr(run_module, "Recorder", SigintAt({64}))
     with pytest.raises(RunInterrupted):
         run(reference.scenario, out, plots=False)
     monkeypatch.undo()

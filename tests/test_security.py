@@ -1,4 +1,4 @@
-"""Security (issue 4, item 6): scenario files are data, checkpoints are never unpickled, and
+"""Security: scenario files are data, checkpoints are never unpickled, and
 nothing in a scenario or a manifest can make swarmfield write outside its run directory."""
 
 from __future__ import annotations
@@ -116,8 +116,11 @@ def test_out_refuses_a_non_empty_directory_that_is_not_a_run(tmp_path):
     assert res.exit_code == 0, res.output
     assert (d / "notes.txt").read_text() == "keep me"  # --force touches only our own names
     assert read_manifest(d)["complete"] is True
-    # A run directory may be run into again (it is replaced); other files stay.
+    # A run directory is not replaced without --force …
     res = runner.invoke(app, [*args, "--out", str(d), "--no-plots"])
+    assert res.exit_code == 2 and "--force" in res.output and "--resume" in res.output
+    # … and with it, only our own names are replaced; other files stay.
+    res = runner.invoke(app, [*args, "--out", str(d), "--no-plots", "--force"])
     assert res.exit_code == 0 and (d / "notes.txt").read_text() == "keep me"
 
 

@@ -1,4 +1,4 @@
-"""Bad input gets one clear line: the key path, the value, what is allowed (issue 4, item 1).
+"""Bad input gets one clear line: the key path, the value, what is allowed.
 
 Most cases go through the library (``load_scenario`` / ``read_file`` / ``apply_overrides``) and
 assert the whole message; a few go through the CLI (exit status 2, one line, no traceback,
@@ -8,14 +8,18 @@ assert the whole message; a few go through the CLI (exit status 2, one line, no 
 from __future__ import annotations
 
 import copy
+import re
 import subprocess
 import sys
+import typing
 
 import pytest
+from pydantic import BaseModel
 from typer.testing import CliRunner
 
 from swarmfield.cli import app
 from swarmfield.scenario.load import ScenarioError, apply_overrides, load_scenario, read_file
+from swarmfield.scenario.schema import Scenario
 
 runner = CliRunner()
 BASE = {"swarm": {"count": 3, "vehicle": "point"}, "duration": 1.0}
@@ -218,8 +222,110 @@ def test_bad_scenario_message(data, expected):
     assert message(data) == expected
 
 
-def test_there_are_at_least_24_cases():
-    assert len(CASES) >= 24
+# -- every bounded number of the schema, just outside its range --------------------------------
+
+#: What a table needs to be valid around the key under test (the longest prefix applies).
+CONTEXT = {
+    "path": {"path": {"waypoints": [[0.0, 0.0], [10.0, 0.0]], "speed": 1.0}},
+    "obstacles[0]": {"obstacles": [{"center": [5.0, 5.0], "radius": 1.0}]},
+    "events[0]": {"events": [{"at": 0.5, "scatter": {"radius": 1.0}}]},
+    "events[0].add": {"events": [{"at": 0.5, "add": {"count": 1}}]},
+}
+SYMBOL = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+
+
+def _bounds(annotation, info) -> list[tuple[str, float]]:
+    metas = list(info.metadata)
+
+    def walk(a):
+        if typing.get_origin(a) is typing.Annotated:
+            for m in a.__metadata__:
+                metas.extend(getattr(m, "metadata", None) or [m])
+            walk(typing.get_args(a)[0])
+        elif typing.get_origin(a) is not list:
+            for x in typing.get_args(a):
+                walk(x)
+
+    walk(annotation)
+    return [
+        (op, getattr(m, op))
+        for m in metas
+        for op in SYMBOL
+        if isinstance(getattr(m, op, None), int | float)
+    ]
+
+
+def _scalar(annotation) -> type | None:
+    """int or float for a number key (possibly optional or a union with a literal)."""
+    if typing.get_origin(annotation) is typing.Annotated:
+        return _scalar(typing.get_args(annotation)[0])
+    if annotation in (int, float):
+        return annotation
+    if typing.get_origin(annotation) is list:
+        return None
+    kinds = [k for k in (_scalar(a) for a in typing.get_args(annotation)) if k is not None]
+    return kinds[0] if kinds else None
+
+
+def bounded_keys(model: type[BaseModel] = Scenario, prefix: str = ""):
+    """(key path, int/float, bound op, bound) of every bounded number key of the schema."""
+    for name, f in model.model_fields.items():
+        path = f"{prefix}{name}"
+        args = (f.annotation, *typing.get_args(f.annotation))
+        tables = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if tables:
+            listed = typing.get_origin(f.annotation) is list
+            yield from bounded_keys(tables[0], f"{path}[0]." if listed else f"{path}.")
+            continue
+        kind = _scalar(f.annotation)
+        if kind is not None:
+            for op, bound in _bounds(f.annotation, f):
+                yield path, kind, op, bound
+
+
+def outside(kind: type, op: str, bound: float):
+    """A value just outside the bound."""
+    if op in ("gt", "lt"):
+        return kind(bound)
+    if op == "ge":
+        return kind(bound - (1 if kind is int else 0.5))
+    return kind(bound + 1) if kind is int else kind(bound * 2 + 1)
+
+
+def scenario_with(path: str, value) -> dict:
+    table = path.rpartition(".")[0]
+    data = copy.deepcopy(BASE)
+    ctx = max((k for k in CONTEXT if table == k or table.startswith(k + ".")), key=len, default="")
+    data.update(copy.deepcopy(CONTEXT.get(ctx, {})))
+    node = data
+    parts = path.replace("[0]", ".0").split(".")
+    for part in parts[:-1]:
+        node = node[int(part)] if part.isdigit() else node.setdefault(part, {})
+    node[parts[-1]] = value
+    return data
+
+
+BOUNDED = list(bounded_keys())
+
+
+def test_the_schema_walk_finds_the_bounded_keys():
+    keys = {p for p, *_ in BOUNDED}
+    for key in ("dt", "swarm.count", "formation.d_c", "avoidance.tol", "obstacles[0].radius"):
+        assert key in keys
+    assert {"events[0].at", "events[0].add.count", "events[0].scatter.radius"} <= keys
+
+
+@pytest.mark.parametrize(
+    ("path", "kind", "op", "bound"), BOUNDED, ids=[f"{p}-{op}" for p, _, op, _ in BOUNDED]
+)
+def test_every_bounded_key_names_itself_and_its_range(path, kind, op, bound):
+    value = outside(kind, op, bound)
+    text = message(scenario_with(path, value))
+    found = re.match(rf"^{re.escape(path)} = (\S+): must be (a number )?(\S+) (\S+)", text)
+    assert found, text
+    assert float(found.group(1)) == value
+    assert found.group(3) == SYMBOL[op]
+    assert float(found.group(4)) == pytest.approx(bound)
 
 
 def test_a_long_value_is_shortened_to_keep_one_line():

@@ -151,6 +151,30 @@ def test_literal_setpoint_drives_opposite_for_negative_vx():
 
 # --- RC truck: the speed loop -----------------------------------------------------------
 
+#: The paper's constants (Sec. IV): N_mw, K_t (N·m/A), W (lb), r_w (ft); g = 32.2 ft/s².
+N_MW, K_T, WEIGHT, R_W, G = 28.91, 0.000162, 14.875, 0.3, 32.2
+#: 1 N·m in lbf·ft from the exact definitions 1 lbf = 4.4482216152605 N, 1 ft = 0.3048 m.
+NM_IN_LBFT = 1.0 / (4.4482216152605 * 0.3048)
+
+
+def test_truck_force_gain_from_the_paper_constants():
+    """Eq. (17) with (20): dv/dt = N_mw·K_t·i (N·m → lbf·ft) / ((W/g)·r_w), in ft/s² per A."""
+    gain = N_MW * K_T * NM_IN_LBFT / ((WEIGHT / G) * R_W)
+    assert gain == pytest.approx(0.024925, abs=1e-6)  # 28.91·1.62e-4·0.73756 / (0.46196·0.3)
+    p = RCTruck()
+    a, _ = loop_matrices(p)
+    assert a[2, 0] == pytest.approx(gain, rel=1e-9)
+    # The continuous model accelerates by exactly that per ampere (v = v_sp: no voltage).
+    x = np.array([1.0, 0.0, 5.0, 0.0, 0.0, 0.0])
+    assert deriv(0.0, x, (5.0, 0.0), p)[2] == pytest.approx(gain, rel=1e-9)
+    # And the discrete step: from rest with current i0 and no command, v after a short step
+    # is gain·∫i dt, ∫i dt ≈ i0·dt for dt far below the electrical time constant L/R.
+    dt = 1e-9
+    s = p.initial_state(np.zeros((1, 2)), np.zeros(1))
+    s[0, 4] = 1000.0  # A
+    s = p.step(s, np.zeros((1, 2)), dt)
+    assert s[0, 3] == pytest.approx(gain * 1000.0 * dt, rel=1e-3)
+
 
 def test_truck_loop_dc_gain_equals_continuous():
     p = RCTruck()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import helpers
 import numpy as np
 import pandas as pd
 import pytest
@@ -34,23 +35,16 @@ PARAMS = FormationParams(
 
 
 def recording(n_robots=4, n_frames=11, lost_at=None):
-    rows, refs = [], []
-    for k in range(n_frames):
-        t = 0.5 * k
-        for i in range(n_robots):
-            rows.append(
-                {
-                    "t": t,
-                    "robot": i,
-                    "x": t + np.cos(i),
-                    "y": 3.0 * i,
-                    "heading": 0.0,
-                    "speed": 1.0,
-                    "alive": not (lost_at is not None and i == 0 and t >= lost_at),
-                }
-            )
-        refs.append({"t": t, "center_x": t, "center_y": 0.0, "heading": 0.0})
-    return pd.DataFrame(rows), pd.DataFrame(refs)
+    """Robots i at (t + cos i, 3 i) ft, the centre at (t, 0); robot 0 lost from ``lost_at`` s."""
+    frames = [
+        (0.5 * k, np.array([[0.5 * k + np.cos(i), 3.0 * i] for i in range(n_robots)]))
+        for k in range(n_frames)
+    ]
+    return helpers.recording(
+        frames,
+        center=lambda t: (t, 0.0),
+        alive=lambda t, i: not (lost_at is not None and i == 0 and t >= lost_at),
+    )
 
 
 def test_no_gui_backend_is_imported():
@@ -95,7 +89,10 @@ def test_snapshots_on_given_axes_and_lost_robot():
     traj, ref = recording(lost_at=2.0)
     res = plot_snapshots(traj, ref, PARAMS, 0.0, times=[0.0, 4.0], ax=ax)
     assert res.axes is ax and res.figure is fig
-    assert [len(m.get_xdata()) for m in res.markers[::2]] == [4, 3]  # robot 0 lost at 2 s
+    assert [len(m.get_xdata()) for m in res.markers[:4:2]] == [4, 3]  # robot 0 lost at 2 s
+    (lost,) = res.markers[4:]  # … and marked where it was lost, once
+    assert lost.get_label() == "lost (1) by t1" and lost.get_marker() == "x"
+    assert (lost.get_xdata()[0], lost.get_ydata()[0]) == (4.0 + np.cos(0), 0.0)
 
 
 def test_metrics_plot_marks_events_on_every_panel():

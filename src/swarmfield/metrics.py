@@ -9,22 +9,28 @@ docs/reproduction.md ("Metrics").
 Everything is computed from the trajectory and reference datasets (and the scenario's
 parameters): positions in the formation frame are ``to_frame(p − centre, heading)`` with the
 reference's centre and heading, so *along* is the path direction and *across* its left normal.
+Each frame is measured against the formation in force at that instant (a
+:class:`FormationSchedule`: the scenario's formation, then each ``set`` event's), never the
+starting one. ``nearest`` and ``clearance`` may be null (NaN in pandas): no neighbour within
+the avoidance cut-off, no obstacle; the minima skip them.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from swarmfield.fields.formation import FormationParams, formation_radius, to_frame
+from swarmfield.fields.formation import FormationParams, formation_radius, ring_radius, to_frame
 
 #: Speed within this fraction of ``max_speed`` counts as "at the speed limit".
 SPEED_LIMIT_TOL = 0.05
 #: A steering estimate within this angle (rad, 1°) of the limit counts as "at the limit".
 STEER_LIMIT_TOL = float(np.deg2rad(1.0))
+#: "Near the band" for the coverage metric: |ρ − r*| ≤ this fraction of r*.
+COVERAGE_TOL = 0.15
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +45,78 @@ class VehicleLimits:
     wheelbase: float | None = None
     steer_limit: float | None = None
     max_turn_rate: float | None = None
+
+
+def band_axes(
+    params: FormationParams, target: float | None = None
+) -> tuple[float, float, float, float]:
+    """(r*, d_c, band_x, band_y) ft of a formation: the band radius where S_in = S_out (0
+    without a band, or ``target`` when given), d_c, and the band's semi-axes in the formation
+    frame, r*·√(min w / α) along x and r*·√(min w / β) along y ("elliptical" radius; r* for
+    "euclidean"). The band is that ellipse turned by the reference heading about the centre.
+    """
+    r = ring_radius(params) if target is None else float(target)
+    if params.radius == "euclidean":
+        return r, float(params.d_c), r, r
+    w = np.asarray(params.widths[:2], dtype=np.float64)
+    bx, by = r * np.sqrt(w.min() / w[0]), r * np.sqrt(w.min() / w[1])
+    return r, float(params.d_c), float(bx), float(by)
+
+
+def band_scale(params: FormationParams) -> np.ndarray:
+    """Per-axis factors (x, y) that turn frame-local offsets into coordinates where the band is
+    a circle of radius r* (√(w / min w) for the "elliptical" radius, 1 for "euclidean")."""
+    if params.radius == "euclidean":
+        return np.ones(2)
+    w = np.asarray(params.widths[:2], dtype=np.float64)
+    return np.sqrt(w / w.min())
+
+
+@dataclass(frozen=True)
+class FormationSchedule:
+    """The formation in force over a run: from ``starts[k]`` s on, ``params[k]`` with band
+    radius ``targets[k]`` ft (r* where S_in = S_out unless given; 0 without a band).
+
+    Build one with :meth:`constant` or :func:`swarmfield.recovery.formation_schedule` (the
+    scenario's formation, then one segment per ``set`` event, from the step it applies at).
+    """
+
+    starts: tuple[float, ...]
+    params: tuple[FormationParams, ...]
+    targets: tuple[float, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        if not self.params or len(self.starts) != len(self.params):
+            raise ValueError("FormationSchedule: one start time per formation, at least one")
+        if not self.targets:
+            object.__setattr__(self, "targets", tuple(ring_radius(p) for p in self.params))
+
+    @classmethod
+    def constant(cls, params: FormationParams, target: float | None = None) -> FormationSchedule:
+        """One formation for the whole run (r* from ``params`` unless ``target`` is given)."""
+        r = ring_radius(params) if target is None else float(target)
+        return cls((-np.inf,), (params,), (r,))
+
+    def index(self, t: float) -> int:
+        """Which segment is in force at ``t`` s (a ``set`` applied at t is in force at t)."""
+        return max(0, int(np.searchsorted(self.starts, t + 1e-9, side="right")) - 1)
+
+    def at(self, t: float) -> tuple[FormationParams, float]:
+        """(params, r*) in force at ``t`` s."""
+        k = self.index(t)
+        return self.params[k], self.targets[k]
+
+    @property
+    def final(self) -> tuple[FormationParams, float]:
+        """(params, r*) of the last segment."""
+        return self.params[-1], self.targets[-1]
+
+
+def as_schedule(params: FormationParams | FormationSchedule, target: float | None = None):
+    """``params`` as a :class:`FormationSchedule` (a FormationParams is constant)."""
+    if isinstance(params, FormationSchedule):
+        return params
+    return FormationSchedule.constant(params, target)
 
 
 # -- pure building blocks ------------------------------------------------------------------------
@@ -109,6 +187,26 @@ def band_tolerance(target_radius: float) -> float:
     return max(0.5, 0.05 * float(target_radius))
 
 
+def band_coverage_gap(
+    scaled: np.ndarray, rho: np.ndarray, target_radius: float
+) -> tuple[float, float]:
+    """Largest angular gap (deg) about the centre between consecutive robots near the band,
+    and the fraction of robots near it.
+
+    ``scaled`` (n, 2) are offsets in the coordinates where the band is a circle
+    (:func:`band_scale`), ``rho`` their formation radii; "near" is |ρ − r*| ≤
+    :data:`COVERAGE_TOL`·r*. The gap is 360° with fewer than two robots near the band.
+    """
+    r = np.asarray(rho, dtype=np.float64)
+    if r.size == 0 or not target_radius > 0:
+        return float("nan"), float("nan")
+    near = np.abs(r - target_radius) <= COVERAGE_TOL * target_radius
+    p = np.asarray(scaled, dtype=np.float64)[near]
+    gaps = angular_gaps(np.arctan2(p[:, 1], p[:, 0]))
+    gap = float(np.degrees(gaps.max())) if gaps.size else 360.0
+    return gap, float(np.mean(near))
+
+
 def band_fraction(rho: np.ndarray, target_radius: float, tol: float) -> float:
     """Fraction of robots whose formation radius is within ``tol`` ft of the band."""
     r = np.asarray(rho, dtype=np.float64)
@@ -118,7 +216,8 @@ def band_fraction(rho: np.ndarray, target_radius: float, tol: float) -> float:
 
 
 def obstacle_clearance(xy: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Each robot's least clearance (ft) to an obstacle surface, |p − c| − R (inf if none)."""
+    """Each robot's least clearance (ft) to an obstacle surface, |p − c| − R (inf if none;
+    the recorded ``clearance`` column stores that as null)."""
     p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
     c = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
     r = np.asarray(radii, dtype=np.float64).reshape(-1)
@@ -194,9 +293,16 @@ def frame_metrics(
     speed: np.ndarray | None = None,
     max_speed: float | None = None,
 ) -> dict[str, float]:
-    """Metrics of one instant for the live robots at ``xy`` (n, 2) ft."""
+    """Metrics of one instant for the live robots at ``xy`` (n, 2) ft, against the formation
+    ``params`` with band radius ``target_radius`` ft (0: no band).
+
+    ``nearest`` and ``clearance`` may hold NaN (null: no neighbour within the cut-off, no
+    obstacle); their minima skip it and are left out when nothing is finite.
+    """
     n = xy.shape[0]
-    out: dict[str, float] = {"alive_count": float(n)}
+    out: dict[str, float] = {"alive_count": float(n), "ring_radius_target_ft": float(target_radius)}
+    if target_radius > 0:
+        out["band_tol_ft"] = band_tolerance(target_radius)
     if n == 0:
         return out
     local = to_frame(xy - center, heading)
@@ -220,18 +326,25 @@ def frame_metrics(
         out["shape_ratio"] = a / b if b > 0 else float("inf")
         out["shape_long_axis_deg"] = axis_to_track_deg(ang)
     # Bearings in the formation's scaled coordinates: even spacing on the band, ellipse or not.
-    w = np.asarray(params.widths, dtype=np.float64)
-    scaled = local * np.sqrt(w / w.min())
+    scaled = local[:, :2] * band_scale(params)
     gaps = angular_gaps(np.arctan2(scaled[:, 1], scaled[:, 0]))
     if gaps.size:
         out["angular_gap_min_deg"] = float(np.degrees(gaps.min()))
         out["angular_gap_max_deg"] = float(np.degrees(gaps.max()))
         out["angular_gap_ratio"] = float(gaps.max() / max(gaps.min(), 1e-12))
         out["angular_gap_cv"] = gap_uniformity(gaps)
+    if target_radius > 0:
+        gap, near = band_coverage_gap(scaled, rho, target_radius)
+        out["band_coverage_gap_max_deg"] = gap
+        out["band_within_15pct_fraction"] = near
     if nearest is not None and n > 1:
-        out["min_separation_ft"] = float(np.min(nearest))
+        v = _finite_min(nearest)
+        if v is not None:
+            out["min_separation_ft"] = v
     if clearance is not None:
-        out["min_clearance_ft"] = float(np.min(clearance))
+        v = _finite_min(clearance)
+        if v is not None:
+            out["min_clearance_ft"] = v
     if speed is not None:
         out["speed_max_ft_s"] = float(np.max(speed))
         out["speed_mean_ft_s"] = float(np.mean(speed))
@@ -239,6 +352,13 @@ def frame_metrics(
             at = speed >= (1.0 - SPEED_LIMIT_TOL) * max_speed
             out["speed_limit_fraction"] = float(np.mean(at))
     return out
+
+
+def _finite_min(a: np.ndarray) -> float | None:
+    """Least finite value of ``a`` (NaN and inf stand for "none"), None when there is none."""
+    v = np.asarray(a, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.min()) if v.size else None
 
 
 # -- a whole recording ---------------------------------------------------------------------------
@@ -290,30 +410,39 @@ def turn_saturation(traj: pd.DataFrame, limits: VehicleLimits) -> pd.Series | No
 def time_series(
     traj: pd.DataFrame,
     ref: pd.DataFrame,
-    params: FormationParams,
-    target_radius: float,
+    params: FormationParams | FormationSchedule,
+    target_radius: float | None = None,
     *,
     limits: VehicleLimits | None = None,
 ) -> pd.DataFrame:
     """:func:`frame_metrics` for every recorded instant; one row per t.
 
+    ``params`` is the formation, or a :class:`FormationSchedule` of the formations in force
+    over the run; each frame is measured against the one in force at its time (its band
+    radius is the column ``ring_radius_target_ft``, its tolerance ``band_tol_ft``).
+    ``target_radius`` (ft) overrides r* of a single formation.
+
     With ``limits``, adds ``speed_limit_fraction`` and ``turn_limit_fraction`` (the fraction
     of live robots at the speed / steering limit in each frame; see :func:`turn_saturation`).
     """
-    ref_by_t = ref.set_index("t")
-    cols = {c: traj[c].to_numpy() for c in ("x", "y", "speed", "alive", "nearest", "clearance")}
+    schedule = as_schedule(params, target_radius)
+    ref_by_t = ref.drop_duplicates("t").set_index("t")
+    cols = {c: traj[c].to_numpy() for c in ("x", "y", "speed", "alive")}
+    for c in ("nearest", "clearance"):  # nullable: NaN where there is none
+        cols[c] = traj[c].to_numpy(dtype=np.float64, na_value=np.nan)
     max_speed = limits.max_speed if limits is not None else None
     rows = []
     for t, sl in _frames(traj):
-        alive = cols["alive"][sl]
+        alive = cols["alive"][sl].astype(bool)
         xy = np.stack([cols["x"][sl][alive], cols["y"][sl][alive]], axis=1)
         r = ref_by_t.loc[t]
+        form, target = schedule.at(t)
         m = frame_metrics(
             xy,
             np.array([r["center_x"], r["center_y"]]),
             float(r["heading"]),
-            params,
-            target_radius,
+            form,
+            target,
             nearest=cols["nearest"][sl][alive],
             clearance=cols["clearance"][sl][alive],
             speed=cols["speed"][sl][alive],
@@ -364,19 +493,28 @@ def per_robot_window(traj: pd.DataFrame, ref: pd.DataFrame, t0: float) -> pd.Dat
     return out
 
 
-def convergence(series: pd.DataFrame, target_radius: float, window: float = 10.0) -> float | None:
+def convergence(
+    series: pd.DataFrame, target_radius: float | None = None, window: float = 10.0
+) -> float | None:
     """Time to converge (s): from when the formation stays settled to the end of the run.
 
-    With a band (r* > 0): band_error_rms_ft ≤ :func:`band_tolerance` (r*). Without one (no
-    limiting functions): the mean formation radius stays within max(0.5 ft, 10 %) of its mean
-    over the final ``window`` s.
+    With a band (r* > 0 at the end): band_error_rms_ft ≤ :func:`band_tolerance` of the r* in
+    force at each frame (the series' ``band_tol_ft``; ``target_radius`` for a series without
+    it). Without one (no limiting functions): the mean formation radius stays within
+    max(0.5 ft, 10 %) of its mean over the final ``window`` s.
     """
     if series.empty or "radius_mean_ft" not in series:
         return None
     t = series.index.to_numpy(dtype=np.float64)
-    if target_radius > 0:
-        err = series["band_error_rms_ft"].to_numpy()
-        return converge_time(t, err, band_tolerance(target_radius))
+    if "ring_radius_target_ft" in series:
+        target = series["ring_radius_target_ft"].to_numpy(dtype=np.float64)
+    else:
+        target = np.full(t.size, float(target_radius or 0.0))
+    if target[-1] > 0:
+        err = series["band_error_rms_ft"].to_numpy(dtype=np.float64)
+        tol = np.array([band_tolerance(r) if r > 0 else np.nan for r in target])
+        with np.errstate(invalid="ignore"):
+            return converge_time(t, err - tol, 0.0)
     r = series["radius_mean_ft"].to_numpy()
     final = float(np.mean(r[t >= t[-1] - window - 1e-9]))
     return converge_time(t, np.abs(r - final), max(0.5, 0.1 * final))
@@ -392,16 +530,23 @@ def summarize(
     traj: pd.DataFrame,
     ref: pd.DataFrame,
     *,
-    target_radius: float,
+    target_radius: float | None = None,
     window: float = 10.0,
     goal: np.ndarray | None = None,
     limits: VehicleLimits | None = None,
 ) -> dict[str, Any]:
     """The numbers of ``metrics.json``: the final ``window`` s and extremes over the run.
 
-    ``goal`` (the last waypoint, ft) adds ``final_centroid_to_goal_ft``; ``limits`` adds the
-    time at the speed and steering limits (None where the vehicle has no such limit).
+    Every band number is measured against the formation in force at each frame (the series'
+    ``ring_radius_target_ft``); ``ring_radius_target_ft`` and ``band_tol_ft`` of the summary
+    are those of the formation in force at the end (``target_radius`` for a series without
+    that column). ``goal`` (the last waypoint, ft) adds ``final_centroid_to_goal_ft``;
+    ``limits`` adds the time at the speed and steering limits (None where the vehicle has no
+    such limit).
     """
+    if not series.empty and "ring_radius_target_ft" in series:
+        target_radius = float(series["ring_radius_target_ft"].iloc[-1])
+    target_radius = float(target_radius or 0.0)
     out: dict[str, Any] = {"ring_radius_target_ft": target_radius, "final_window_s": window}
     if series.empty:
         return out
@@ -421,11 +566,15 @@ def summarize(
                 "radius_mean_ft": "final_ring_radius_mean_ft",
                 "radius_std_ft": "final_ring_radius_std_ft",
             }.get(key, f"final_{key}")
-            out[name] = float(getattr(fin[key], how)())
+            out[name] = _opt(getattr(fin[key], how)())
+    # None: never measured (no neighbour within the cut-off in any frame, no obstacle).
+    out.setdefault("final_min_separation_ft", None)
+    out["min_separation_ft"] = None
+    out["min_obstacle_clearance_ft"] = None
     if "min_separation_ft" in series:
-        out["min_separation_ft"] = float(series["min_separation_ft"].min())
+        out["min_separation_ft"] = _opt(series["min_separation_ft"].min())
     if "min_clearance_ft" in series:
-        out["min_obstacle_clearance_ft"] = float(series["min_clearance_ft"].min())
+        out["min_obstacle_clearance_ft"] = _opt(series["min_clearance_ft"].min())
     if "speed_max_ft_s" in series:
         out["max_speed_ft_s"] = float(series["speed_max_ft_s"].max())
     pr = per_robot_window(traj, ref, t0)
@@ -438,6 +587,7 @@ def summarize(
     out["final_alive_count"] = int(series["alive_count"].iloc[-1])
     out["duration_s"] = t_end
     out.update(_shape_summary(series, fin, target_radius, window))
+    out.update(_coverage_summary(fin, target_radius))
     out.update(_end_summary(traj, ref, goal))
     out.update(_limit_summary(series, limits))
     return out
@@ -475,6 +625,21 @@ def _shape_summary(
             out["converged_shape_ratio_min"] = _opt(after["shape_ratio"].min())
             out["converged_long_axis_deg_mean"] = _opt(after["shape_long_axis_deg"].mean())
         out["converged_center_distance_mean_ft"] = _opt(after["center_distance_mean_ft"].mean())
+    return out
+
+
+def _coverage_summary(fin: pd.DataFrame, target_radius: float) -> dict[str, Any]:
+    """How evenly the band is covered over the final window (None without a band)."""
+    keys = ("final_band_coverage_gap_max_deg", "final_band_within_15pct_fraction")
+    out: dict[str, Any] = {k: None for k in (*keys, "final_band_coverage")}
+    if not target_radius > 0 or "band_coverage_gap_max_deg" not in fin:
+        return out
+    gap = _opt(fin["band_coverage_gap_max_deg"].max())
+    out[keys[0]] = gap
+    out[keys[1]] = _opt(fin["band_within_15pct_fraction"].min())
+    n = int(fin["alive_count"].iloc[-1])
+    if gap is not None and gap > 0 and n > 0:
+        out["final_band_coverage"] = (360.0 / n) / gap
     return out
 
 

@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 
 from swarmfield.events import base_params, event_step, updated_params
 from swarmfield.fields.formation import FormationParams, formation_radius, to_frame
-from swarmfield.fields.formation import ring_radius as band_ring_radius
+from swarmfield.metrics import FormationSchedule
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.schema import Event, Scenario
 
@@ -113,6 +113,17 @@ def timeline(
     return out
 
 
+def formation_schedule(
+    scenario: Scenario, events: Sequence[Event] | None = None
+) -> FormationSchedule:
+    """The formations in force over a run: the scenario's from the start, then the one after
+    each event (from the step it is applied at), with their band radii r*."""
+    tl = timeline(scenario, events)
+    starts = (-np.inf, *(t for t, _, _ in tl))
+    forms = (build_formation(base_params(scenario)), *(build_formation(p) for _, _, p in tl))
+    return FormationSchedule(starts, forms)
+
+
 def event_times(scenario: Scenario, events: Sequence[Event] | None = None) -> list[float]:
     """When each event was applied (s), in time order: for marking plots."""
     return [t for t, _, _ in timeline(scenario, events)]
@@ -151,24 +162,21 @@ def recovery_series(
     gap_ratio, min_separation_ft and ``segment`` (index of the last event applied, −1 before).
     """
     traj = traj_df.sort_values(["t", "robot"], kind="stable")
-    tl = timeline(scenario, events)
-    starts = np.array([t for t, _, _ in tl], dtype=np.float64)
-    forms = [build_formation(base_params(scenario))] + [build_formation(p) for _, _, p in tl]
-    targets = [band_ring_radius(f) for f in forms]
+    schedule = formation_schedule(scenario, events)
     ref = ref_df.drop_duplicates("t").set_index("t")
     t_all = traj["t"].to_numpy()
     x, y, alive = (traj[c].to_numpy() for c in ("x", "y", "alive"))
     rows = []
     for t, sl in _frames(t_all):
-        seg = int(np.searchsorted(starts, t + 1e-9, side="right"))  # 0 = before any event
+        seg = schedule.index(t)  # 0 = before any event
         r = ref.loc[t]
         a = alive[sl].astype(bool)
         m = frame_recovery(
             np.stack([x[sl][a], y[sl][a]], axis=1),
             np.array([r["center_x"], r["center_y"]], dtype=np.float64),
             float(r["heading"]),
-            forms[seg],
-            targets[seg],
+            schedule.params[seg],
+            schedule.targets[seg],
         )
         m["t"], m["segment"] = t, seg - 1
         rows.append(m)

@@ -11,7 +11,7 @@ from typing import Any
 import pandas as pd
 
 from swarmfield.fields.formation import ring_radius
-from swarmfield.metrics import band_tolerance
+from swarmfield.metrics import FormationSchedule
 from swarmfield.record.atomic import atomic_write, atomic_write_json
 from swarmfield.record.recorder import read_committed
 from swarmfield.scenario.build import build_formation
@@ -30,8 +30,15 @@ class Result:
 
     @cached_property
     def scenario(self) -> Scenario:
-        """The resolved scenario of the run."""
-        return load_scenario(self.run_dir / "scenario.toml")
+        """The resolved scenario of the run (read back without repeating load-time warnings
+        such as :class:`swarmfield.FeasibilityWarning`: they were given when it ran)."""
+        import warnings
+
+        from swarmfield import FeasibilityWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FeasibilityWarning)
+            return load_scenario(self.run_dir / "scenario.toml")
 
     def trajectory(self) -> pd.DataFrame:
         """One row per robot per recorded instant (sorted by t, then robot)."""
@@ -52,8 +59,24 @@ class Result:
 
     @cached_property
     def ring_radius(self) -> float:
-        """Where S_in = S_out for the run's formation (ft)."""
+        """Where S_in = S_out for the run's starting formation (ft); after a ``set`` event
+        see :attr:`formation_schedule`."""
         return ring_radius(build_formation(self.scenario))
+
+    @cached_property
+    def formation_schedule(self) -> FormationSchedule:
+        """The formations in force over the run (the scenario's, then each ``set`` event's),
+        which every metric and plot measures against; ``reference/`` records the same per
+        frame (``ring_radius``, ``d_c``, ``band_x``, ``band_y``)."""
+        from swarmfield.recovery import formation_schedule
+
+        return formation_schedule(self.scenario)
+
+    @property
+    def moving(self) -> bool:
+        """True when the formation centre follows a path (path-tracking metrics mean
+        something); False for a formation circling a fixed point."""
+        return self.scenario.path is not None
 
     @cached_property
     def limits(self):  # -> swarmfield.metrics.VehicleLimits
@@ -71,18 +94,21 @@ class Result:
 
     @property
     def event_times(self) -> list[float]:
-        """Times (s) of the scenario's scheduled events (empty when it has none)."""
-        return [float(e.at) for e in getattr(self.scenario, "events", []) or []]
+        """Times (s) the scenario's events were applied (the first step at or after each
+        ``at``; empty when it has none)."""
+        from swarmfield.recovery import event_times
+
+        return event_times(self.scenario)
 
     def series(self, traj: pd.DataFrame | None = None, ref: pd.DataFrame | None = None):
-        """Per-frame metrics (see :func:`swarmfield.metrics.time_series`)."""
+        """Per-frame metrics (see :func:`swarmfield.metrics.time_series`), each frame against
+        the formation in force at its time."""
         from swarmfield.metrics import time_series
 
         return time_series(
             self.trajectory() if traj is None else traj,
             self.reference() if ref is None else ref,
-            build_formation(self.scenario),
-            self.ring_radius,
+            self.formation_schedule,
             limits=self.limits,
         )
 
@@ -99,7 +125,7 @@ class Result:
                 series,
                 traj,
                 ref,
-                target_radius=self.ring_radius,
+                target_radius=self.formation_schedule.final[1],
                 goal=None if path is None else path.waypoints[-1],
                 limits=self.limits,
             )
@@ -119,8 +145,7 @@ class Result:
         return plot_formation(
             self.trajectory() if traj is None else traj,
             self.reference() if ref is None else ref,
-            build_formation(sc),
-            self.ring_radius,
+            self.formation_schedule,
             obstacles=[(o.center, o.radius) for o in sc.obstacles],
             ax=ax,
             title=sc.name,
@@ -134,8 +159,7 @@ class Result:
         return plot_snapshots(
             self.trajectory() if traj is None else traj,
             self.reference() if ref is None else ref,
-            build_formation(sc),
-            self.ring_radius,
+            self.formation_schedule,
             obstacles=[(o.center, o.radius) for o in sc.obstacles],
             waypoints=None if sc.path is None else sc.path.waypoints,
             times=times,
@@ -144,13 +168,14 @@ class Result:
         )
 
     def plot_metrics(self, series=None):  # -> SeriesPlot
-        """Metrics over time with the events marked (:func:`swarmfield.viz.series`)."""
+        """Metrics over time with the events marked (:func:`swarmfield.viz.series`); the
+        path-tracking panels only for a formation that follows a path."""
         from swarmfield.viz.series import plot_metrics
 
         return plot_metrics(
             self.series() if series is None else series,
             events=self.event_times,
-            band_tol=None if self.ring_radius <= 0 else band_tolerance(self.ring_radius),
+            path=self.moving,
             title=self.scenario.name,
         )
 

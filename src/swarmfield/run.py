@@ -4,7 +4,8 @@ Output layout of ``swarmfield run --out DIR`` (a promise to users; later version
 
 - ``scenario.toml``  the fully resolved scenario (``swarmfield run DIR/scenario.toml`` reruns it)
 - ``trajectory/``    Parquet dataset: t, robot, x, y, heading, speed, alive (+ nearest, clearance)
-- ``reference/``     Parquet dataset: t, center_x, center_y (+ heading, attract_x, attract_y, …)
+- ``reference/``     Parquet dataset: t, center_x, center_y (+ heading, attract_x, attract_y, …,
+                     and the formation in force: ring_radius, d_c, band_x, band_y)
 - ``metrics.json``   summary metrics, each named with its unit
 - ``formation.png``  a Fig. 4-style plot
 - ``snapshots.png``  positions at t_b, t_m, t_f (Figs. 5–7 style)
@@ -12,13 +13,15 @@ Output layout of ``swarmfield run --out DIR`` (a promise to users; later version
 - ``manifest.json``, ``checkpoint/``  what is committed, and the state to resume from
 
 Reliability (see docs/reliability.md): the scenario is validated and the model built before the
-directory is touched; every file is written atomically; after SIGKILL at any moment the
-manifest names only complete chunks and a checkpoint that exists; ``run(resume=True)``
-continues from that checkpoint and writes bitwise the same trajectory as an uninterrupted run.
-SIGINT or SIGTERM commits the current chunk, writes metrics for what ran and raises
-:class:`RunInterrupted`; a second one stops at once (committed data stays intact). A state
-that becomes non-finite stops the run with :class:`~swarmfield.simulation.NonFiniteStateError`
-naming the robot, the time and the term, after committing the frames recorded before it.
+directory is touched; a directory that already holds a run (or anything else) is refused
+unless ``force=True`` (``resume=True`` continues an interrupted run instead); every file is
+written atomically; after SIGKILL at any moment the manifest names only complete chunks and a
+checkpoint that exists; ``run(resume=True)`` continues from that checkpoint and writes bitwise
+the same trajectory as an uninterrupted run. SIGINT or SIGTERM commits the current chunk,
+writes metrics for what ran and raises :class:`RunInterrupted`; a second one stops at once
+(committed data stays intact). A state that becomes non-finite stops the run with
+:class:`~swarmfield.simulation.NonFiniteStateError` naming the robot, the time and the term,
+after committing the frames recorded before it.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import tomli_w
 
 from swarmfield import engine
 from swarmfield.engine import SwarmState
+from swarmfield.metrics import band_axes
 from swarmfield.record import checkpoint as ckpt
 from swarmfield.record.atomic import DiskFullError, atomic_write_json, atomic_write_text
 from swarmfield.record.recorder import (
@@ -84,15 +88,21 @@ def is_run_dir(path: Path) -> bool:
 
 
 def prepare_out_dir(out: Path, *, force: bool) -> None:
-    """Create ``out`` or check it may be written; clear a previous run's files in it."""
+    """Create ``out`` or check it may be written; with ``force``, clear a previous run's
+    files in it (only swarmfield's own names). A non-empty directory is refused without
+    ``force``: a previous run is never replaced silently."""
     if out.exists() and not out.is_dir():
         raise OutputDirError(f"--out {out}: exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()):
-        if not (is_run_dir(out) or force):
+    if out.is_dir() and any(out.iterdir()) and not force:
+        if is_run_dir(out):
             raise OutputDirError(
-                f"--out {out}: directory is not empty and is not a swarmfield run; "
-                "use --force to write into it"
+                f"--out {out}: already holds a swarmfield run; use --force to replace it, "
+                f"or `swarmfield run --resume {out}` to continue it"
             )
+        raise OutputDirError(
+            f"--out {out}: directory is not empty and is not a swarmfield run; "
+            "use --force to write into it"
+        )
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -164,7 +174,28 @@ class _Stop:
 # -- the loop -------------------------------------------------------------------------------
 
 
-def _record(rec: Recorder, sim: Simulation, state: SwarmState, diag: engine.Diagnostics) -> None:
+class _BandCache:
+    """(ring_radius, d_c, band_x, band_y) of ``sim.model.formation``, computed once per model
+    object (a ``set`` event replaces the model; r* needs a root find)."""
+
+    def __init__(self) -> None:
+        self._model: object | None = None
+        self._band: tuple[float, float, float, float] = (np.nan,) * 4
+
+    def __call__(self, model: engine.Model) -> tuple[float, float, float, float]:
+        if model is not self._model:
+            self._band = band_axes(model.formation)
+            self._model = model
+        return self._band
+
+
+def _record(
+    rec: Recorder,
+    sim: Simulation,
+    state: SwarmState,
+    diag: engine.Diagnostics,
+    band: _BandCache | None = None,
+) -> None:
     ref = sim.model.reference.at(engine.time_of(sim.model, state))
     rec.frame(
         step=state.step,
@@ -178,6 +209,7 @@ def _record(rec: Recorder, sim: Simulation, state: SwarmState, diag: engine.Diag
         heading=ref.heading,
         attract=ref.attract,
         avoid_distance=diag.distance,
+        band=(band or _BandCache())(sim.model),
     )
 
 
@@ -198,7 +230,12 @@ def run(
     plots: bool = True,
     progress: Callable[[float, float], None] | None = None,
 ) -> Result:
-    """Run a scenario to ``out`` (a temporary directory when None) and return its Result.
+    """Run a scenario to ``out`` and return its Result.
+
+    Without ``out`` the run goes to a temporary directory that lives as long as the returned
+    Result: it is removed when the Result is garbage-collected or Python exits, so nothing is
+    left behind (``result.save(DIR)`` keeps a copy). ``out`` must be empty or new unless
+    ``force`` (which replaces a previous run's files there).
 
     With ``resume=True``, ``out`` must hold an interrupted run; it continues from its last
     checkpoint and produces the same trajectory, bit for bit, as an uninterrupted run.
@@ -216,9 +253,9 @@ def run(
         No space left; every chunk committed before is intact (``resume=True`` continues).
     """
     if out is None:
-        import tempfile
-
-        out = tempfile.mkdtemp(prefix="swarmfield-")
+        if resume:
+            raise ScenarioError("resume: needs the run directory to continue (out)")
+        return _run_temporary(scenario, overrides=overrides, plots=plots, progress=progress)
     out = Path(out)
     if resume:
         if scenario is not None or overrides:
@@ -287,6 +324,34 @@ def run(
     return result
 
 
+def _run_temporary(
+    scenario: Scenario | str | Path | dict[str, Any] | None,
+    *,
+    overrides: tuple[str, ...] | list[str],
+    plots: bool,
+    progress: Callable[[float, float], None] | None,
+) -> Result:
+    """:func:`run` into a temporary directory owned by the returned Result (see ``run``)."""
+    import shutil
+    import tempfile
+    import weakref
+
+    tmp = tempfile.mkdtemp(prefix="swarmfield-")
+
+    def own(result: Result) -> Result:
+        weakref.finalize(result, shutil.rmtree, tmp, ignore_errors=True)
+        return result
+
+    try:
+        return own(run(scenario, tmp, overrides=overrides, plots=plots, progress=progress))
+    except (RunInterrupted, NonFiniteStateError) as exc:
+        own(exc.result)  # type: ignore[attr-defined]
+        raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
 def _loop(
     sim: Simulation,
     rec: Recorder,
@@ -297,6 +362,7 @@ def _loop(
     sc = sim.scenario
     stride = sc.record_stride
     total = sc.steps
+    band = _BandCache()
     try:
         while sim.state.step < total and stop.signum is None:
             sim.apply_due_events()
@@ -304,7 +370,7 @@ def _loop(
             k = state.step
             if k % stride == 0 and rec.wants(k):
                 diag = sim.advance()  # one step: its diagnostics belong to the recorded state
-                _record(rec, sim, state, diag)
+                _record(rec, sim, state, diag, band)
             else:
                 # Up to the next recorded frame or event, in one (compiled) call.
                 until = min((k // stride + 1) * stride, total)
@@ -317,7 +383,7 @@ def _loop(
         end = sim.state.step
         if stop.signum is None and end % stride == 0 and rec.wants(end):
             _, diag = sim.evaluate()
-            _record(rec, sim, sim.state, diag)
+            _record(rec, sim, sim.state, diag, band)
     except NonFiniteStateError as exc:
         # The state before the failed step is finite: record it if it is due, so that the
         # recording runs up to the last finite state.
@@ -325,13 +391,17 @@ def _loop(
         if end % stride == 0 and rec.wants(end):
             with np.errstate(all="ignore"):
                 _, diag = sim.evaluate()
-            _record(rec, sim, sim.state, diag)
+            _record(rec, sim, sim.state, diag, band)
         return exc
     return None
 
 
 def _resume(out: Path) -> tuple[Simulation, dict[str, Any]]:
-    """The Simulation restored from ``out``'s checkpoint and the manifest to continue."""
+    """The Simulation restored from ``out``'s checkpoint and the manifest to continue.
+
+    Everything is checked (manifest, checksums, scenario, checkpoint) before anything in
+    ``out`` is deleted, so a refusal leaves the directory exactly as it was.
+    """
     try:
         manifest = read_manifest(out)
     except ManifestError as exc:
@@ -350,23 +420,30 @@ def _resume(out: Path) -> tuple[Simulation, dict[str, Any]]:
         )
     sim = Simulation(out / "scenario.toml")
     named = {e["file"] for entries in manifest["datasets"].values() for e in entries}
-    for sub in ("trajectory", "reference"):  # drop what the manifest does not name
+    ck = manifest.get("checkpoint")
+    complete = bool(manifest.get("complete"))
+    if not complete:
+        if ck is None and named:
+            raise OutputDirError(
+                f"--resume {out}: {len(named) // 2} chunks are committed but no checkpoint "
+                "is named in manifest.json; the run directory was changed outside swarmfield"
+            )
+        if ck is not None:
+            try:
+                load_checkpoint(out, ck, sim)
+            except ckpt.CheckpointError as exc:
+                raise OutputDirError(f"--resume {out}: {exc}") from None
+    # Checked: now drop what the manifest does not name.
+    for sub in ("trajectory", "reference"):
         d = out / sub
         if d.is_dir():
             for f in d.iterdir():
                 if f.is_file() and f"{sub}/{f.name}" not in named:
                     f.unlink()
-    ck = manifest.get("checkpoint")
     ckpt.prune(out, keep=None if ck is None else ck["file"])
-    if manifest.get("complete"):
+    if complete:
         return sim, manifest
     (out / "metrics.json").unlink(missing_ok=True)
     if ck is None:
-        if named:
-            raise OutputDirError(f"--resume {out}: chunks are committed but no checkpoint is")
         return sim, new_manifest()  # nothing committed yet: start over, same scenario
-    try:
-        load_checkpoint(out, ck, sim)
-    except ckpt.CheckpointError as exc:
-        raise OutputDirError(f"--resume {out}: {exc}") from None
     return sim, manifest

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import json
+import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -80,7 +81,8 @@ def load(run_dir: str | Path, entry: dict[str, Any], sim: Simulation) -> None:
             rng_state = json.loads(str(z["rng"]))
     except CheckpointError:
         raise
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        # A truncated or overwritten file (np.load reads a zip archive).
         raise CheckpointError(f"{path}: cannot read the checkpoint ({exc})") from None
     n_cols = len(sim.model.vehicle.columns)
     shapes_ok = x.ndim == 2 and x.shape[1] == n_cols and ids.shape == alive.shape == x.shape[:1]

@@ -52,10 +52,14 @@ TRAJECTORY_SCHEMA = pa.schema(
         pa.field("heading", pa.float64(), metadata={"unit": "rad"}),
         pa.field("speed", pa.float64(), metadata={"unit": "ft/s"}),
         pa.field("alive", pa.bool_()),
+        # null: no live neighbour within the avoidance cut-off (or avoidance off, or lost)
         pa.field("nearest", pa.float64(), metadata={"unit": "ft"}),
+        # null: no obstacle in the scenario (or the robot is lost)
         pa.field("clearance", pa.float64(), metadata={"unit": "ft"}),
     ]
 )
+#: Trajectory columns whose "none" (inf from the engine) is stored as null.
+NULLABLE = ("nearest", "clearance")
 
 REFERENCE_SCHEMA = pa.schema(
     [
@@ -67,6 +71,11 @@ REFERENCE_SCHEMA = pa.schema(
         pa.field("attract_y", pa.float64(), metadata={"unit": "ft"}),
         pa.field("avoid_distance", pa.float64(), metadata={"unit": "ft"}),
         pa.field("alive_count", pa.int64()),
+        # The formation in force at that instant (after any ``set`` event):
+        pa.field("ring_radius", pa.float64(), metadata={"unit": "ft"}),  # r*, 0: no band
+        pa.field("d_c", pa.float64(), metadata={"unit": "ft"}),
+        pa.field("band_x", pa.float64(), metadata={"unit": "ft"}),  # semi-axis, frame x
+        pa.field("band_y", pa.float64(), metadata={"unit": "ft"}),  # semi-axis, frame y
     ]
 )
 
@@ -192,8 +201,14 @@ class Recorder:
         heading: float,
         attract: np.ndarray | None,
         avoid_distance: float,
+        band: tuple[float, float, float, float] | None = None,
     ) -> None:
-        """Record one instant (copies what it keeps). Commits a chunk when one is full."""
+        """Record one instant (copies what it keeps). Commits a chunk when one is full.
+
+        ``band`` is the formation in force: (ring_radius, d_c, band_x, band_y) ft (see
+        :func:`swarmfield.metrics.band_axes`); NaN when not given. ``nearest`` and
+        ``clearance`` are stored as null where they are not finite (no neighbour within the
+        cut-off, no obstacle)."""
         if not self.wants(step):
             raise ValueError(f"frame at step {step} is not after step {self._last_step}")
         n = ids.shape[0]
@@ -211,6 +226,7 @@ class Recorder:
             }
         )
         ax, ay = (np.nan, np.nan) if attract is None else (float(attract[0]), float(attract[1]))
+        ring, d_c, bx, by = (np.nan,) * 4 if band is None else (float(v) for v in band)
         self._ref.append(
             {
                 "t": t,
@@ -221,6 +237,10 @@ class Recorder:
                 "attract_y": ay,
                 "avoid_distance": float(avoid_distance),
                 "alive_count": int(alive.sum()),
+                "ring_radius": ring,
+                "d_c": d_c,
+                "band_x": bx,
+                "band_y": by,
             }
         )
         self._rows += n
@@ -239,10 +259,13 @@ class Recorder:
         m = self.manifest
         index = len(m["datasets"]["trajectory"])
         name = f"part-{index:06d}.parquet"
-        traj = pa.Table.from_pydict(
-            {k: np.concatenate([f[k] for f in self._traj]) for k in TRAJECTORY_SCHEMA.names},
-            schema=TRAJECTORY_SCHEMA,
-        )
+        cols: dict[str, Any] = {
+            k: np.concatenate([f[k] for f in self._traj]) for k in TRAJECTORY_SCHEMA.names
+        }
+        for k in NULLABLE:
+            v = cols[k]
+            cols[k] = pa.array(v, type=pa.float64(), mask=~np.isfinite(v))
+        traj = pa.Table.from_pydict(cols, schema=TRAJECTORY_SCHEMA)
         ref = pa.Table.from_pylist(self._ref, schema=REFERENCE_SCHEMA)
         entries = {}
         for dataset, table in (("trajectory", traj), ("reference", ref)):

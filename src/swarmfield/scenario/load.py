@@ -10,6 +10,11 @@ is not a number (``dt = true``) and a number is not a boolean. After the schema,
 that need a built part run here too, so that a scenario that validates also runs: the vehicle
 takes every ``[vehicle]`` key given, ``dt`` is within the vehicle's ``max_dt``, and an exact
 neighbour sum (``avoidance.tol = 0``) has an algorithm that can do it.
+
+A scenario that is valid but cannot do what it asks is loaded with a
+:class:`swarmfield.FeasibilityWarning` (not an error: it may be what the user studies): more
+robots than the band holds at the avoidance distance, n × D > the band's perimeter, at the
+start or after an event (:func:`feasibility_problems`).
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import warnings
 from collections.abc import Iterable, Mapping
 from importlib import resources
 from pathlib import Path as FsPath
@@ -25,6 +31,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from swarmfield import FeasibilityWarning
 from swarmfield.scenario.errors import did_you_mean, format_error, show
 from swarmfield.scenario.schema import Scenario
 
@@ -226,8 +233,13 @@ def load_scenario(
 ) -> Scenario:
     """Load and validate a scenario from a preset name, a file, a dict or a Scenario.
 
-    ``None`` loads ``paper-circle``. Returns a resolved, immutable :class:`Scenario`.
+    ``None`` loads ``paper-circle``. Returns a resolved, immutable :class:`Scenario`. Warns
+    (:class:`swarmfield.FeasibilityWarning`) when the band cannot hold the swarm at the
+    avoidance distance; a Scenario passed in again without overrides is not warned twice.
     """
+    overrides = tuple(overrides)
+    if isinstance(source, Scenario) and not overrides:
+        return validate(source.to_dict())
     if isinstance(source, Scenario):
         data: Mapping[str, Any] = source.to_dict()
     elif isinstance(source, Mapping):
@@ -244,7 +256,57 @@ def load_scenario(
             f"not {type(source).__name__}"
         )
     data = apply_overrides(data, overrides)
-    return validate(data)
+    sc = validate(data)
+    for problem in feasibility_problems(sc):
+        warnings.warn(problem, FeasibilityWarning, stacklevel=2)
+    return sc
+
+
+def feasibility_problems(sc: Scenario) -> list[str]:
+    """Why the band cannot hold the swarm at the avoidance distance, once per time it happens:
+    at the start and after each event, n × D > P with n the live robots, D the fixed
+    ``avoidance.distance`` (ft) and P the perimeter (ft) of the band where S_in = S_out
+    (:func:`swarmfield.engine.band_perimeter`). D = "auto" is feasible by construction; no
+    band (limiting functions off) or no robot avoidance has nothing to check.
+    """
+    from swarmfield.engine import band_perimeter
+    from swarmfield.fields.formation import ring_radius
+    from swarmfield.recovery import timeline
+    from swarmfield.scenario.build import build_formation
+
+    seen: set[tuple[int, float, float]] = set()
+
+    def check(params: Scenario, n: int, when: str) -> str | None:
+        a = params.avoidance
+        if not a.enabled or a.distance == "auto" or a.distance is None or n < 2:
+            return None
+        form = build_formation(params)
+        r = ring_radius(form)
+        if r <= 0:
+            return None
+        d, perimeter = float(a.distance), band_perimeter(form)
+        if n * d <= perimeter or (n, d, perimeter) in seen:
+            return None
+        seen.add((n, d, perimeter))
+        return (
+            f"{when}{n} robots at avoidance.distance = {d:g} ft need {n * d:.4g} ft of band, "
+            f"but the band (r* = {r:.4g} ft) is {perimeter:.4g} ft around: they cannot keep "
+            f"{d:g} ft apart on it (at most {int(perimeter // d)} can); lower swarm.count or "
+            'avoidance.distance, raise formation.d_c, or use avoidance.distance = "auto"'
+        )
+
+    n = sc.swarm.n
+    problems = [p for p in (check(sc, n, ""),) if p is not None]
+    try:
+        tl = timeline(sc)
+    except ScenarioError:  # an event that cannot be applied is reported when it is
+        return problems
+    for k, (t, e, params) in enumerate(tl):
+        n += (e.add.n if e.add is not None else 0) - len(e.remove or ())
+        p = check(params, n, f"after event {k} (t = {t:g} s): ")
+        if p is not None:
+            problems.append(p)
+    return problems
 
 
 def validate(data: Mapping[str, Any]) -> Scenario:

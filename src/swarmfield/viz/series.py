@@ -1,8 +1,11 @@
 """Metrics over time (``DIR/metrics.png``): one panel per group of related metrics.
 
-Input is the per-frame table of :func:`swarmfield.metrics.time_series` (indexed by t). Every
-panel marks the scenario's event times with vertical lines. Panels whose metrics are absent
-(e.g. obstacle clearance without obstacles) say so instead of drawing nothing.
+Input is the per-frame table of :func:`swarmfield.metrics.time_series` (indexed by t), whose
+band numbers are measured against the formation in force at each frame. Every panel marks the
+scenario's event times with vertical lines. Panels whose metrics are absent (e.g. obstacle
+clearance without obstacles) say so instead of drawing nothing. A formation that circles a
+fixed point gets :data:`CIRCLING_PANELS`: the path-tracking panels (cross/along track, long
+axis against the path) are replaced by the ring radius against r* and the angular gaps.
 """
 
 from __future__ import annotations
@@ -47,6 +50,29 @@ PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
         "fraction of robots",
         (("speed_limit_fraction", "speed"), ("turn_limit_fraction", "steering")),
     ),
+)
+#: The panels of a formation circling a fixed point (no path to track).
+CIRCLING_PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
+    PANELS[0],
+    PANELS[1],
+    PANELS[2],
+    (
+        "ring radius",
+        "ft",
+        (("radius_mean_ft", "mean formation radius"), ("ring_radius_target_ft", "r* in force")),
+    ),
+    ("shape", "–", (("shape_ratio", "principal-axis ratio"),)),
+    (
+        "angular gaps",
+        "deg",
+        (
+            ("angular_gap_min_deg", "min"),
+            ("angular_gap_max_deg", "max"),
+            ("band_coverage_gap_max_deg", "max, near the band"),
+        ),
+    ),
+    PANELS[6],
+    PANELS[7],
 )
 
 
@@ -109,27 +135,35 @@ def plot_metrics(
     band_tol: float | None = None,
     title: str | None = None,
     axes: Sequence[Axes] | None = None,
+    path: bool = True,
 ) -> SeriesPlot:
-    """Every panel of :data:`PANELS` on a grid (or on the given ``axes``, one per panel).
+    """Every panel of :data:`PANELS` (``path=False``: :data:`CIRCLING_PANELS`) on a grid, or
+    on the given ``axes``, one per panel.
 
-    ``events`` are times (s) marked on every panel; ``band_tol`` (ft) draws the tolerance of
-    "in the band" on the formation panel.
+    ``events`` are times (s) marked on every panel. The tolerance of "in the band" is drawn
+    on the formation panel: the series' ``band_tol_ft`` (that of the r* in force at each
+    frame) or, for a series without it, the constant ``band_tol`` (ft).
     """
+    panels = PANELS if path else CIRCLING_PANELS
     if axes is None:
         fig = Figure(figsize=(10.0, 9.0), layout="constrained")
         grid = fig.subplots(4, 2, sharex=True)
         axs = list(np.asarray(grid).ravel())
     else:
         axs = list(axes)
-        if len(axs) != len(PANELS):
-            raise ValueError(f"axes: need {len(PANELS)} axes, one per panel; got {len(axs)}")
+        if len(axs) != len(panels):
+            raise ValueError(f"axes: need {len(panels)} axes, one per panel; got {len(axs)}")
         fig = axs[0].figure  # type: ignore[assignment]
     out = SeriesPlot(fig, axs)
-    for ax, (name, unit, cols) in zip(axs, PANELS, strict=True):
+    for ax, (name, unit, cols) in zip(axs, panels, strict=True):
         r = plot_metric(series, cols, events=events, ax=ax, title=name, ylabel=unit)
         out.lines.extend(r.lines)
         out.event_lines.extend(r.markers)
-    if band_tol is not None:
+    if "band_tol_ft" in series and np.isfinite(series["band_tol_ft"].to_numpy(float)).any():
+        t = series.index.to_numpy(dtype=np.float64)
+        tol = series["band_tol_ft"].to_numpy(dtype=np.float64)
+        out.lines.append(axs[0].plot(t, tol, color="0.5", ls=":", lw=0.8, label="band tol.")[0])
+    elif band_tol is not None:
         out.lines.append(axs[0].axhline(band_tol, color="0.5", ls=":", lw=0.8))
     for ax in axs[-2:]:
         ax.set_xlabel("t (s)", fontsize=8)
