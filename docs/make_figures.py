@@ -513,6 +513,8 @@ def main(argv: list[str] | None = None) -> int:
         "final_band_error_rms_ft",
         "final_band_fraction",
         "final_angular_gap_cv",
+        "final_band_coverage",
+        "final_band_within_15pct_fraction",
         "time_to_converge_s",
         "converged_cross_track_max_ft",
         "final_along_track_ft",
