@@ -260,7 +260,7 @@
     ctx.stroke();
     for (u = Math.ceil(u0 / step) * step; u <= u1; u += step) ctx.fillText(label(u), sx(v, u) + 2, h - 4);
     for (z = Math.ceil(w0 / step) * step; z <= w1; z += step) ctx.fillText(label(z), 2, sy(v, z) - 2);
-    ctx.fillText(v.b === 1 ? "x, y (ft)" : "x, z (ft)", w - 60, h - 4);
+    ctx.fillText(v.b === 1 ? "x, y (ft)" : "x, z (ft)", w - 56, 14);
     function label(q) { return String(+(Math.round(q / step) * step).toPrecision(6)); }
   }
   function star(ctx, x, y, r, col) {
