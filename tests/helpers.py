@@ -248,5 +248,6 @@ class GatedRun:
         """(exit status, stderr) once the child has ended."""
         if not self.proc.stdin.closed:
             self.release()
+        self.proc.stdout.read()  # drain (a full pipe would block the child) until it exits
         rc = self.proc.wait(timeout=timeout)
         return rc, self._error()
