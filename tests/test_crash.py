@@ -86,7 +86,8 @@ def check_run_dir(out: Path, ref: ReferenceRun) -> dict:
             assert pq.read_table(out / e["file"]).num_rows == e["rows"]
     committed = assert_frames_match(read_committed(out), ref)
     assert committed == m["frames"]
-    seen = assert_frames_match(ds.dataset(out / "trajectory").to_table(), ref)
+    on_disk = ds.dataset(out / "trajectory").to_table()  # no columns: no chunk written yet
+    seen = assert_frames_match(on_disk, ref) if on_disk.num_columns else 0
     assert committed <= seen <= committed + 5  # at most one complete chunk not yet named
     ds.dataset(out / "reference").to_table()
     metrics = out / "metrics.json"
