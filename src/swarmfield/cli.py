@@ -544,8 +544,9 @@ def view(
     )
 
 
-# Subcommands defined in other modules: one `register(app)` call each, e.g.
-#   from swarmfield.sweep.cli import register as register_sweep; register_sweep(app)
+# Subcommands defined in other modules: one `register(app)` call each (``guard=_guard`` gives
+# them the one-line errors above), e.g.
+#   from swarmfield.sweep.cli import register as register_sweep; register_sweep(app, guard=_guard)
 
 
 def main() -> None:
