@@ -42,6 +42,7 @@ def test_analysis_of_a_known_function_finds_its_indices():
     x1 = np.array([p["formation.alpha_in"] for p in pts])
     results = pd.DataFrame({"point": range(len(pts)), "status": "ok", "time_to_converge_s": x1})
     first, _ = analyze(s, outputs(results, s, len(pts)))
+    pd.testing.assert_frame_equal(first, analyze(s, outputs(results, s, len(pts)))[0])
     t = first.set_index("param")
     assert t.loc["formation.alpha_in", "S1"] == pytest.approx(1.0, abs=0.05)
     assert abs(t.loc["formation.alpha_perp", "ST"]) < 0.05

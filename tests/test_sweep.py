@@ -67,6 +67,12 @@ def test_seed_per_point_and_explicit_seeds(tmp_path):
     assert [r.seed for r in sweep_plan(listed).runs()] == [1, 5, 1, 5]
 
 
+def test_no_axes_runs_the_base_once_per_seed():
+    plan = sweep_plan(validate_spec({"seeds": 3}, SweepSpec))
+    assert [r.values for r in plan.runs()] == [{}, {}, {}] and plan.keys == []
+    assert len({r.seed for r in plan.runs()}) == 3
+
+
 def test_grid_random_and_zip_points():
     spec = validate_spec(
         {
@@ -116,7 +122,7 @@ def test_grid_random_and_zip_points():
             'sedes = 4\n[[axes]]\nkey = "formation.d_c"\nvalues = [1.0]\n',
             "sedes: unknown key; did you mean 'seeds'?",
         ),
-        ("seeds = 2\n", "axes: required key is missing"),
+        ('combine = "cross"\n', 'combine = "cross": must be one of "product", "zip"'),
         (
             '[[axes]]\nkey = "formation.d_c"\nvalues = [1.0]\n[[axes]]\nkey = "formation.d_c"\n'
             "values = [2.0]\n",
@@ -200,6 +206,20 @@ def test_run_one_divergence_is_an_error_row(monkeypatch):
     row = run_one(RunConfig(short_circle(), {}, "k"), 1)
     assert row["status"] == "error"
     assert row["error"] == "robot 2 has a non-finite state at t = 0.51 s; run stopped"
+
+
+def test_run_one_records_warnings(monkeypatch):
+    import warnings
+
+    def warn(*args, **kwargs):
+        warnings.warn("spacing is infeasible", UserWarning, stacklevel=1)
+        warnings.warn("spacing is infeasible", UserWarning, stacklevel=1)
+        raise ValueError("and then it failed")
+
+    monkeypatch.setattr(swarmfield, "simulate", warn)
+    row = run_one(RunConfig(short_circle(), {}, "k"), 1)
+    assert row["warnings"] == "spacing is infeasible"
+    assert row["status"] == "error" and row["error"] == "ValueError: and then it failed"
 
 
 def test_run_one_keeps_the_run_directory_when_asked(tmp_path):

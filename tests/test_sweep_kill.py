@@ -13,8 +13,6 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-pytest.importorskip("distributed")
-
 SPEC = """
 base = "paper-circle"
 seeds = 3

@@ -20,6 +20,7 @@ Table I's values (α_out = 0.2, α⊥ = 0.001, α_in = 1, d_c = 10) are, with ε
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -116,7 +117,9 @@ def widths_of(
 
 def designed_scenario(spec: DesignSpec, spec_dir: str | Path = ".") -> tuple[Scenario, Design]:
     """The base scenario (with ``[set]``) with the design applied, validated."""
-    data = base_data(spec, spec_dir)
+    with warnings.catch_warnings():  # the base before the design is not what is written
+        warnings.simplefilter("ignore")
+        data = base_data(spec, spec_dir)
     d = design(
         spec.radius,
         band_in=spec.band_in,

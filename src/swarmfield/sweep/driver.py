@@ -110,7 +110,7 @@ def _error_row(r: Run, message: str) -> dict[str, Any]:
     return {"run_key": r.key, **dict(r.values), "seed": r.seed, "status": "error", "error": message}
 
 
-def _row_of(fut: Any, r: Run) -> dict[str, Any]:
+def row_of(fut: Any, r: Run) -> dict[str, Any]:
     """The row a finished future gives: the task's row, or an ``error`` row for a task the
     cluster gave up on."""
     from distributed import KilledWorker
@@ -188,17 +188,18 @@ def run_plan(
     with RowStore(out) as store:
         store.open({**meta, "runs": len(runs)}, force=force)
         done = store.load()
+        unique = list({r.key: r for r in runs}.values())  # a point given twice runs once
         todo = [
             r
-            for r in runs
+            for r in unique
             if r.key not in done or (retry_errors and done[r.key].get("status") == "error")
         ]
         keys_todo = {r.key for r in todo}
         count = {
-            "finished": len(runs) - len(todo),
+            "finished": len(unique) - len(todo),
             "errors": sum(
                 1
-                for r in runs
+                for r in unique
                 if r.key not in keys_todo and done.get(r.key, {}).get("status") == "error"
             ),
         }
@@ -215,10 +216,10 @@ def run_plan(
             count["finished"] += len(rows)
             count["errors"] += sum(1 for row in rows if row.get("status") == "error")
             if progress is not None:
-                progress(count["finished"], len(runs), count["errors"])
+                progress(count["finished"], len(unique), count["errors"])
 
         if progress is not None:
-            progress(count["finished"], len(runs), count["errors"])
+            progress(count["finished"], len(unique), count["errors"])
         try:
             if todo:
                 _drive(plan, todo, out, client, task, keep_trajectories, commit, write_results)
@@ -229,7 +230,7 @@ def run_plan(
         results=df,
         path=out / RESULTS,
         ran=len(todo),
-        skipped=len(runs) - len(todo),
+        skipped=len(unique) - len(todo),
         errors=count["errors"],
         wall_time_s=time.perf_counter() - started,
     )
@@ -274,7 +275,7 @@ def _drive(
             rows = []
             for fut in batch:
                 r, _ = pending.pop(fut.key)
-                rows.append(_row_of(fut, r))
+                rows.append(row_of(fut, r))
                 fut.release()
             commit(rows)
             if time.monotonic() - last > RESULTS_EVERY_S:

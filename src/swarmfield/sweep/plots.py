@@ -14,16 +14,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 from swarmfield.record.atomic import atomic_write
 
 #: Metrics a sweep plot shows when the rows have them (first four found).
 SWEEP_METRICS = (
     "time_to_converge_s",
-    "min_separation_ft",
     "final_band_error_rms_ft",
-    "final_angular_gap_max_deg",
     "final_band_coverage_gap_max_deg",
+    "final_angular_gap_max_deg",
+    "final_min_separation_ft",
+    "min_separation_ft",
     "final_centroid_to_goal_ft",
 )
 
@@ -98,7 +100,7 @@ def plot_sweep(
 
 def write_sweep_plot(results: pd.DataFrame, keys: Sequence[str], path: Path) -> Path | None:
     """``sweep.png`` when the first varied key is numeric (None otherwise)."""
-    if results.empty or keys[0] not in results or not _numeric(results[keys[0]]):
+    if results.empty or not keys or keys[0] not in results or not _numeric(results[keys[0]]):
         return None
     return _save(plot_sweep(results, keys).figure, path)
 
@@ -150,6 +152,7 @@ def plot_search(
         ax.set_xlabel(key)
         if key in log:
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
         ax.grid(alpha=0.3)
     fig.suptitle(title or "tuning study", fontsize=10)
     return Plot(fig, axes)
@@ -189,10 +192,9 @@ def plot_sobol(indices: pd.DataFrame, *, conf_level: float = 0.95, n: int | None
         ax.bar(pos + w / 2, t["ST"], w, yerr=t["ST_conf"], capsize=3, label="total ST")
         ax.set_xticks(pos, [p.split(".")[-1] for p in t["param"]], rotation=30, fontsize=8)
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_ylim(
-            min(-0.1, float(np.nanmin((t["S1"] - t["S1_conf"]).to_numpy(), initial=0))),
-            max(1.05, float(np.nanmax((t["ST"] + t["ST_conf"]).to_numpy(), initial=0))),
-        )
+        lo = float(np.nanmin((t["S1"] - t["S1_conf"]).to_numpy(), initial=0))
+        hi = float(np.nanmax((t["ST"] + t["ST_conf"]).to_numpy(), initial=0))
+        ax.set_ylim(min(-0.1, lo - 0.05), max(1.05, hi + 0.05))
         ax.set_title(metric, fontsize=9)
         ax.grid(alpha=0.3, axis="y")
     axes[0].legend(fontsize=7)

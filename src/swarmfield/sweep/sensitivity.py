@@ -28,6 +28,7 @@ import pandas as pd
 from swarmfield.record.atomic import atomic_write
 from swarmfield.scenario.load import ScenarioError
 from swarmfield.sweep.driver import Outcome, Plan, Progress, run_plan
+from swarmfield.sweep.seeds import derive_seed
 from swarmfield.sweep.spec import SensitivitySpec, base_data, param_value, read_spec
 from swarmfield.sweep.task import RunConfig, run_one
 
@@ -108,7 +109,7 @@ def analyze(
                 values,
                 calc_second_order=spec.second_order,
                 conf_level=spec.conf_level,
-                seed=spec.seed,
+                seed=derive_seed(spec.seed, 0) or 1,  # SALib ignores a seed of 0
             )
         for i, name in enumerate(prob["names"]):
             rows.append(

@@ -166,7 +166,8 @@ class _Based(_Spec):
 class SweepSpec(_Based):
     """A sweep file: a base scenario, ``[[axes]]`` over scenario keys, ``seeds`` per point."""
 
-    axes: Annotated[list[Axis], Field(min_length=1)]
+    #: No axes: the base alone, ``seeds`` times (how much does the start matter?).
+    axes: list[Axis] = []
     #: "product": every combination of the axes' values; "zip": the k-th values together.
     combine: Literal["product", "zip"] = "product"
 

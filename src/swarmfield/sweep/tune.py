@@ -35,7 +35,7 @@ import tomli_w
 from swarmfield.record.atomic import atomic_write, atomic_write_json, atomic_write_text
 from swarmfield.scenario.load import load_scenario
 from swarmfield.sweep.cluster import thread_count
-from swarmfield.sweep.driver import Progress, Run, _row_of, ordered_columns
+from swarmfield.sweep.driver import Progress, Run, ordered_columns, row_of
 from swarmfield.sweep.spec import Param, TuneSpec, assign, base_data, param_value, read_spec
 from swarmfield.sweep.store import RowStore
 from swarmfield.sweep.task import RunConfig, run_key, run_one
@@ -395,7 +395,7 @@ def _search(
             rows = []
             for fut in batch:
                 number, r, _ = futures.pop(fut.key)
-                row = _row_of(fut, r)
+                row = row_of(fut, r)
                 fut.release()
                 rows.append(row)
                 in_flight[number]["rows"][r.replicate] = row
