@@ -9,11 +9,12 @@ An :class:`~swarmfield.scenario.schema.Event` (``[[events]]`` in a scenario file
 or after its ``at``. Its actions run in the order ``remove``, ``add``, ``scatter``, ``set``:
 
 - ``remove``: the robots are marked lost (``alive = False``); their rows stay, frozen, and are
-  still recorded; ids are never reused.
-- ``add``: new rows appended at rest (``vehicle.initial_state``), ids from ``next_id`` on;
-  ``spawn`` draws from the run's generator, like ``[swarm]``.
-- ``scatter``: every live robot moved by a random offset uniform in a disc of ``radius`` ft
-  (the run's generator); headings, speeds and internal states are kept.
+  still recorded; ids are never reused. ``remove_group``: every live robot of those groups.
+- ``add``: new rows appended at rest (``vehicle.initial_state`` of their group, ``add.group``,
+  the first group by default), ids from ``next_id`` on; ``spawn`` draws from the run's
+  generator, like ``[swarm]``.
+- ``scatter``: every live robot moved by a random offset uniform in a disc (a ball in 3D) of
+  ``radius`` ft (the run's generator); headings, speeds and internal states are kept.
 - ``set``: scenario parameters by key path, validated by re-validating the whole scenario, then
   the model is rebuilt (:func:`swarmfield.scenario.build.build_model`) and the state is kept.
   A new ``path.waypoints`` starts the centre on the new path at the event (after waiting
@@ -36,14 +37,13 @@ from pydantic import BaseModel, ValidationError
 
 from swarmfield.engine import Model, SwarmState
 from swarmfield.reference import PathReference
-from swarmfield.scenario.build import build_model, spawn_headings, spawn_positions
+from swarmfield.scenario.build import build_model, placement, rows_for
 from swarmfield.scenario.errors import format_error
 from swarmfield.scenario.load import ScenarioError, validate
 from swarmfield.scenario.schema import (
     Addition,
     Event,
     Scenario,
-    Spawn,
     apply_updates,
     flatten_updates,
     set_key_problem,
@@ -62,6 +62,7 @@ __all__ = [
     "event_step",
     "parse_event",
     "rebuild_model",
+    "remove_groups",
     "remove_robots",
     "replay_model",
     "scatter_robots",
@@ -122,8 +123,19 @@ def remove_robots(state: SwarmState, ids: Iterable[int]) -> SwarmState:
     return replace(state, alive=alive)
 
 
-def add_robots(state: SwarmState, x_new: np.ndarray) -> SwarmState:
-    """``x_new`` (m, k) appended as live robots with ids ``next_id`` … ``next_id + m − 1``."""
+def remove_groups(state: SwarmState, model: Model, names: Iterable[str]) -> SwarmState:
+    """Every live robot of the groups ``names`` marked lost."""
+    try:
+        ks = [model.group_index(name) for name in names]
+    except ValueError as exc:
+        raise EventError(f"remove_group: {exc}") from None
+    alive = state.alive & ~np.isin(state.group, ks)
+    return replace(state, alive=alive)
+
+
+def add_robots(state: SwarmState, x_new: np.ndarray, group: int = 0) -> SwarmState:
+    """``x_new`` (m, k) appended as live robots of group ``group`` with ids ``next_id`` …
+    ``next_id + m − 1``."""
     x_new = np.asarray(x_new, dtype=np.float64)
     m = x_new.shape[0]
     if x_new.ndim != 2 or x_new.shape[1] != state.x.shape[1]:
@@ -134,27 +146,38 @@ def add_robots(state: SwarmState, x_new: np.ndarray) -> SwarmState:
         alive=np.concatenate([state.alive, np.ones(m, dtype=bool)]),
         x=np.concatenate([state.x, x_new], axis=0),
         next_id=state.next_id + m,
+        group=np.concatenate([state.group, np.full(m, group, dtype=np.int64)]),
     )
 
 
+def addition_group(model: Model, add: Addition) -> int:
+    """The group an ``add`` joins (the first one when it names none)."""
+    if add.group is None:
+        return 0
+    try:
+        return model.group_index(add.group)
+    except ValueError as exc:
+        raise EventError(f"add.group: {exc}") from None
+
+
 def addition_state(model: Model, add: Addition, rng: np.random.Generator) -> np.ndarray:
-    """Vehicle state rows (m, k) at rest for an ``add`` table (``spawn`` draws from ``rng``)."""
-    if add.positions is not None:
-        pos = np.asarray(add.positions, dtype=np.float64)
-        head = np.zeros(pos.shape[0]) if add.headings is None else np.asarray(add.headings)
-    else:
-        spawn = add.spawn or Spawn()
-        pos = spawn_positions(spawn, add.n, rng)
-        head = spawn_headings(spawn.heading, add.n, rng)
-    return model.vehicle.initial_state(pos, np.asarray(head, dtype=np.float64))
+    """State rows (m, k) at rest for an ``add`` table (``spawn`` draws from ``rng``)."""
+    pos, head = placement(add.spawn, add.positions, add.headings, add.n, rng, model.dim)
+    return rows_for(model, addition_group(model, add), pos, np.asarray(head, dtype=np.float64))
 
 
 def scatter_robots(state: SwarmState, radius: float, rng: np.random.Generator) -> SwarmState:
-    """Each live robot moved by an offset uniform in a disc of ``radius`` ft (in row order)."""
+    """Each live robot moved by an offset uniform in a disc (ball in 3D) of ``radius`` ft (in
+    row order)."""
     live = np.flatnonzero(state.alive)
+    x = state.x.copy()
+    if state.dim == 3:
+        v = rng.normal(size=(live.size, 3))
+        v /= np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+        x[live, :3] += v * (radius * np.cbrt(rng.random(live.size)))[:, None]
+        return replace(state, x=x)
     r = radius * np.sqrt(rng.random(live.size))
     th = rng.uniform(-np.pi, np.pi, live.size)
-    x = state.x.copy()
     x[live, 0] += r * np.cos(th)
     x[live, 1] += r * np.sin(th)
     return replace(state, x=x)
@@ -224,8 +247,11 @@ def apply_event(sim: Simulation, event: Event | Mapping[str, Any]) -> None:
         state = sim.state
         if e.remove is not None:
             state = remove_robots(state, e.remove)
+        if e.remove_group is not None:
+            state = remove_groups(state, sim.model, e.remove_group)
         if e.add is not None:
-            state = add_robots(state, addition_state(sim.model, e.add, sim.rng))
+            rows = addition_state(sim.model, e.add, sim.rng)
+            state = add_robots(state, rows, addition_group(sim.model, e.add))
         if e.scatter is not None:
             state = scatter_robots(state, e.scatter.radius, sim.rng)
         params, model = sim.params, sim.model
@@ -250,14 +276,3 @@ def replay_model(sim: Simulation, events: Iterable[Event]) -> None:
             model = rebuild_model(params, model, new, t, flatten_updates(e.set))
             params = new
     sim.params, sim.model = params, model
-
-
-def scenario_timeline(scenario: Scenario) -> list[tuple[float, Event, Scenario]]:
-    """(applied time s, event, parameters after it) for each event of ``scenario`` in order."""
-    params = base_params(scenario)
-    out = []
-    for e in sorted(scenario.events, key=lambda ev: ev.at):
-        if e.set is not None:
-            params = updated_params(params, e.set)
-        out.append((event_step(e.at, scenario.dt) * scenario.dt, e, params))
-    return out

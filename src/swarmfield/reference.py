@@ -9,11 +9,13 @@ attractive point of eq. (12)–(14) lies ``lead`` ft further along the same path
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,6 +28,25 @@ class ReferenceState:
 
 
 @dataclass(frozen=True, slots=True)
+class ReferenceTable:
+    """The reference at K instants: centres (K, d), headings, their cosines and sines (K,),
+    attractive points (K, d) or None."""
+
+    center: FloatArray
+    heading: FloatArray
+    cos: FloatArray
+    sin: FloatArray
+    attract: FloatArray | None
+
+    def row(self, j: int) -> ReferenceState:
+        """Instant j as a :class:`ReferenceState` (attract None where it is NaN: none then)."""
+        a = None if self.attract is None else self.attract[j].copy()
+        if a is not None and np.isnan(a).any():
+            a = None
+        return ReferenceState(self.center[j].copy(), float(self.heading[j]), a)
+
+
+@dataclass(frozen=True, slots=True)
 class FixedReference:
     """A centre held still (circling a point, eq. (15))."""
 
@@ -33,18 +54,43 @@ class FixedReference:
     heading: float = 0.0
     attract: tuple[float, ...] | None = None
 
+    def table(self, times: FloatArray) -> ReferenceTable:
+        """The reference at ``times`` (K,) s (the same at every time)."""
+        k = np.asarray(times).size
+        c = np.tile(np.asarray(self.center, dtype=np.float64), (k, 1))
+        h = np.full(k, float(self.heading))
+        a = None if self.attract is None else np.tile(np.asarray(self.attract, float), (k, 1))
+        return ReferenceTable(c, h, np.full(k, np.cos(self.heading)),
+                              np.full(k, np.sin(self.heading)), a)  # fmt: skip
+
     def at(self, t: float) -> ReferenceState:
         """The reference at time ``t`` s (the same for every t)."""
-        a = None if self.attract is None else np.asarray(self.attract, dtype=np.float64)
-        return ReferenceState(np.asarray(self.center, dtype=np.float64), self.heading, a)
+        return self.table(np.array([t])).row(0)
+
+
+@lru_cache(maxsize=32)
+def _geometry(waypoints: tuple[tuple[float, ...], ...]):
+    """Waypoints (M, d), segments (M−1, d), cumulative arc length (M,), and each segment's
+    heading (its direction in the x–y plane, rad) with its cosine and sine (M−1,)."""
+    w = np.asarray(waypoints, dtype=np.float64)
+    seg = np.diff(w, axis=0)
+    length = np.sqrt(np.einsum("mk,mk->m", seg, seg))
+    heading = np.arctan2(seg[:, 1], seg[:, 0])
+    for a in (w, seg, length, heading):
+        a.setflags(write=False)
+    cum = np.concatenate(([0.0], np.cumsum(length)))
+    return w, seg, cum, heading, np.cos(heading), np.sin(heading)
 
 
 @dataclass(frozen=True, slots=True)
 class PathReference:
-    """A centre moving along ``waypoints`` (M, 2) ft at ``speed`` ft/s after waiting ``start`` s.
+    """A centre moving along ``waypoints`` (M, d) ft at ``speed`` ft/s after waiting ``start`` s.
 
-    It stops at the last waypoint. The heading is the direction of the current segment (kept
-    from the last segment after arrival); with ``orient`` false it stays at ``heading0``.
+    It stops at the last waypoint. The heading is the direction of the current segment in the
+    x–y plane (kept from the last segment after arrival); with ``orient`` false it stays at
+    ``heading0``. The attractive point lies ``lead`` ft further along the path; with
+    ``attract_moving`` only while the centre moves (waiting at the first waypoint or arrived
+    at the last it circles a point, eq. (15), with no attractive point).
     """
 
     waypoints: tuple[tuple[float, ...], ...]
@@ -54,35 +100,53 @@ class PathReference:
     orient: bool = True
     heading0: float = 0.0
     attract_fixed: tuple[float, ...] | None = None
-
-    def _geometry(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        w = np.asarray(self.waypoints, dtype=np.float64)
-        seg = np.diff(w, axis=0)
-        length = np.sqrt(np.einsum("mk,mk->m", seg, seg))
-        return w, seg, np.concatenate(([0.0], np.cumsum(length)))
+    attract_moving: bool = False
 
     @property
     def length(self) -> float:
         """Total path length (ft)."""
-        return float(self._geometry()[2][-1])
+        return float(_geometry(self.waypoints)[2][-1])
+
+    def points(self, s: FloatArray) -> tuple[FloatArray, IntArray]:
+        """Positions (K, d) at arc lengths ``s`` (K,) ft (clamped to the path) and the index
+        of each one's segment."""
+        w, seg, cum, *_ = _geometry(self.waypoints)
+        s = np.clip(np.asarray(s, dtype=np.float64), 0.0, cum[-1])
+        k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, seg.shape[0] - 1)
+        frac = (s - cum[k]) / (cum[k + 1] - cum[k])
+        return w[k] + frac[:, None] * seg[k], k
 
     def point_at(self, s: float) -> tuple[FloatArray, float]:
         """Position and segment heading at arc length ``s`` (clamped to the path)."""
-        w, seg, cum = self._geometry()
-        s = float(np.clip(s, 0.0, cum[-1]))
-        k = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, seg.shape[0] - 1))
-        frac = (s - cum[k]) / (cum[k + 1] - cum[k])
-        return w[k] + frac * seg[k], float(np.arctan2(seg[k, 1], seg[k, 0]))
+        p, k = self.points(np.array([s]))
+        return p[0], float(_geometry(self.waypoints)[3][k[0]])
+
+    def table(self, times: FloatArray) -> ReferenceTable:
+        """The reference at ``times`` (K,) s, vectorised; each instant is the same whatever
+        other instants are asked with it."""
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        s = self.speed * np.maximum(0.0, t - self.start)
+        center, k = self.points(s)
+        _, _, _, head, cos, sin = _geometry(self.waypoints)
+        if self.orient:
+            h, c, sn = head[k], cos[k], sin[k]
+        else:
+            h = np.full(t.size, float(self.heading0))
+            c = np.full(t.size, np.cos(self.heading0))
+            sn = np.full(t.size, np.sin(self.heading0))
+        if self.attract_fixed is not None:
+            attract = np.tile(np.asarray(self.attract_fixed, dtype=np.float64), (t.size, 1))
+        else:
+            attract, _ = self.points(s + self.lead)
+        if self.attract_moving:
+            moving = (t > self.start) & (s < self.length)
+            if not moving.all():
+                attract = np.where(moving[:, None], attract, np.nan)
+        return ReferenceTable(center, h, c, sn, attract)
 
     def at(self, t: float) -> ReferenceState:
         """The reference at time ``t`` s."""
-        s = self.speed * max(0.0, t - self.start)
-        center, heading = self.point_at(s)
-        if self.attract_fixed is not None:
-            attract = np.asarray(self.attract_fixed, dtype=np.float64)
-        else:
-            attract, _ = self.point_at(s + self.lead)
-        return ReferenceState(center, heading if self.orient else self.heading0, attract)
+        return self.table(np.array([t])).row(0)
 
 
 Reference = FixedReference | PathReference

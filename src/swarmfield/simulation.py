@@ -5,12 +5,14 @@
     sim = Simulation("paper-circle")
     sim.step(100)            # one second at dt = 0.01
     sim.frame()              # a pandas DataFrame of the swarm now
+    sim                      # Simulation('paper-circle', t = 1 s, 10 of 10 robots alive)
 
 It owns the run's ``numpy.random.Generator`` (seeded from the scenario) and checks after each
 step that the state is finite. Between steps a script may change the swarm (see
 :mod:`swarmfield.events`)::
 
     sim.remove([3, 7])                   # robots lost
+    sim.remove_group("trucks")           # a whole group lost
     sim.add([[25.0, 0.0]])               # a new robot (new id)
     sim.scatter(20.0)                    # loss of configuration
     sim.set({"formation.d_c": 15.0})     # any scenario parameter
@@ -107,16 +109,40 @@ class Simulation:
             return None
         return events.event_step(self.events[self.event_index].at, self.model.dt)
 
-    def step(self, n: int = 1) -> SwarmState:
-        """Advance ``n`` steps (applying scheduled events between them); return the state."""
-        for _ in range(int(n)):
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps, applying scheduled events between them (see :attr:`state`).
+
+        Runs of steps with no event due run in one compiled call each.
+        """
+        left = int(n)
+        while left > 0:
             self.apply_due_events()
-            self.advance()
-        return self.state
+            k = left
+            ev = self.next_event_step()
+            if ev is not None and ev > self.state.step:
+                k = min(k, ev - self.state.step)
+            self.advance_many(k)
+            left -= k
 
     def evaluate(self) -> tuple[np.ndarray, Diagnostics]:
-        """The velocity command (N, 2) at the current state, without stepping."""
-        return engine.command(self.model, self.state.positions, self.state.alive, self.reference())
+        """The velocity command (N, d) at the current state, without stepping."""
+        s = self.state
+        return engine.command(self.model, s.positions, s.alive, self.reference(), s.group)
+
+    def diagnostics(self) -> Diagnostics:
+        """Nearest-neighbour distances and obstacle clearances (N,) ft of the command at the
+        current state, without stepping (cheaper than :meth:`evaluate`)."""
+        from swarmfield import compiled
+
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            return compiled.diagnostics(self.model, self.state)
+
+    def __repr__(self) -> str:
+        s = self.state
+        return (
+            f"Simulation({self.scenario.name!r}, t = {self.t:.6g} s, "
+            f"{int(s.alive.sum())} of {s.n} robots alive)"
+        )
 
     # -- events (structural changes happen only between steps) ------------------------------
     def apply_due_events(self) -> list[Event]:
@@ -181,6 +207,10 @@ class Simulation:
             remove=[int(ids)] if isinstance(ids, int | np.integer) else [int(i) for i in ids]
         )
 
+    def remove_group(self, names: Iterable[str] | str) -> None:
+        """Mark every live robot of the groups ``names`` lost now."""
+        self.apply(remove_group=[names] if isinstance(names, str) else list(names))
+
     def add(
         self,
         positions: Any = None,
@@ -188,12 +218,17 @@ class Simulation:
         *,
         count: int | None = None,
         spawn: Mapping[str, Any] | None = None,
+        group: str | None = None,
     ) -> np.ndarray:
-        """Add robots now, at ``positions`` (m, 2) ft or drawn from ``spawn`` (the forms of
-        ``[swarm]``, using the run's generator). Returns the new robots' ids."""
+        """Add robots now, at ``positions`` (m, d) ft or drawn from ``spawn`` (the forms of
+        ``[swarm]``, using the run's generator), to ``group`` (the first group by default).
+        Returns the new robots' ids."""
         add: dict[str, Any] = {}
+        if group is not None:
+            add["group"] = group
         if positions is not None:
-            add["positions"] = np.asarray(positions, dtype=np.float64).reshape(-1, 2).tolist()
+            d = self.model.dim
+            add["positions"] = np.asarray(positions, dtype=np.float64).reshape(-1, d).tolist()
         if headings is not None:
             add["headings"] = np.asarray(headings, dtype=np.float64).reshape(-1).tolist()
         if count is not None:
@@ -218,8 +253,9 @@ class Simulation:
         """The swarm now, one row per robot (columns of the vehicle state plus id and alive)."""
         import pandas as pd
 
-        df = pd.DataFrame(self.state.x, columns=list(self.model.vehicle.columns))
+        df = pd.DataFrame(self.state.x, columns=list(self.model.columns))
         df.insert(0, "robot", self.state.ids)
         df.insert(1, "t", self.t)
+        df.insert(2, "group", np.asarray(self.model.group_names, dtype=object)[self.state.group])
         df["alive"] = self.state.alive
         return df

@@ -1,95 +1,58 @@
 """The compiled hot path: n fused steps of the whole swarm in one numba call.
 
 :func:`advance` computes, for every robot and every step, the command of eq. (15)/(16)
-(formation, robot–robot avoidance through a cell list with the cut-off of
-:func:`swarmfield.neighbors.cutoff_radius`, obstacles, attractive point) and the vehicle step
-(point, unicycle, RC truck with the exact discretised speed loop), looping over the steps in
-compiled code. It is a second implementation of :func:`swarmfield.engine.step`, which stays the
-reference: tests/test_compiled.py compares the two. Choice of tool: numba, because the rest of
-the project already compiles its neighbour kernel with it, its on-disk cache (``cache=True``)
-makes later runs start in well under a second, and the kernels stay plain Python that reads
-like the numpy reference.
+(formation, robot–robot avoidance through the cell list, obstacles, attractive point) and the
+vehicle step, with each robot reading the records of its group, looping over the steps in
+compiled code. :func:`terms` gives every term of the command at given positions without
+stepping (for :meth:`Simulation.evaluate`, the field plots and the diagnostics of a failed
+step). Both drive the same per-robot functions of :mod:`swarmfield.fields` and
+:mod:`swarmfield.vehicles` that the public array functions drive.
 
-Properties: memory O(N) (no N × N array; float64 state); deterministic, bitwise the same
-for any thread count; lost robots (``alive`` False) frozen and excluded; a step that makes a
-live robot's state non-finite stops the loop there (see :func:`advance`).
+Properties: memory O(N) (no N × N array; float64 state); deterministic, bitwise the same for
+any thread count; lost robots (``alive`` False) frozen and excluded; a step that makes a live
+robot's state non-finite stops the loop there (see :func:`advance`).
 """
 
 from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import replace
 from typing import Any
 
-import numba
 import numpy as np
 
+from swarmfield._jit import threads
 from swarmfield.compiled import loop, plan, threaded
-from swarmfield.compiled.plan import unsupported
-from swarmfield.neighbors.kernel import POSITION_ERROR
+from swarmfield.fields.avoidance import POSITION_ERROR
+from swarmfield.fields.command import TERMS
 from swarmfield.reference import FixedReference
 
 #: Live robots from which a step runs on ``numba.get_num_threads()`` threads.
 PARALLEL_MIN = 8192
 
-BACKENDS = ("auto", "numpy", "numba")
-
-__all__ = ["BACKENDS", "PARALLEL_MIN", "advance", "kernel_args", "unsupported", "use_fused"]
-
-
-def use_fused(model: Any) -> bool:
-    """Whether :func:`swarmfield.engine.step` runs the fused step for ``model``.
-
-    ``model.backend``: "numpy" never, "auto" when :func:`unsupported` finds nothing, "numba"
-    always (ValueError naming what is not supported when it cannot).
-    """
-    backend = model.backend
-    if backend == "numpy":
-        return False
-    if backend not in BACKENDS:
-        raise ValueError(f"engine.backend = {backend!r}; allowed: {', '.join(BACKENDS)}")
-    reason = _static(model).reason
-    if backend == "numba" and reason is not None:
-        raise ValueError(
-            f"engine.backend = 'numba': the compiled step does not support {reason}; "
-            "use backend = 'auto' (falls back to numpy there) or 'numpy'"
-        )
-    return reason is None
+__all__ = ["PARALLEL_MIN", "advance", "diagnostics", "kernel_args", "terms"]
 
 
 class _Static:
-    """What a model fixes for every call: the support verdict and the parameter arrays."""
+    """What a model fixes for every call: its tables for the last distances seen."""
 
     def __init__(self, model: Any) -> None:
         self.model = weakref.ref(model)
-        self.reason = unsupported(model)
-        self.ready = False
-        self.distance = math.nan
-        self.avoid = np.zeros(0)
-
-    def arrays(self, model: Any) -> None:
-        if self.ready:
-            return
-        self.formation = plan.formation_vector(model)
-        self.vehicle = plan.vehicle_vector(model)
-        self.oc = np.ascontiguousarray(model.obstacle_centers, dtype=np.float64).reshape(-1, 2)
-        self.orad = np.ascontiguousarray(model.obstacle_radii, dtype=np.float64).reshape(-1)
+        self.key: tuple | None = None
+        self.tables: plan.Tables | None = None
         self.fixed = type(model.reference) is FixedReference
-        if self.fixed:
-            self.ref, self.attract = plan.reference_arrays(model, 0, 1)
-        self.ready = True
+        self.ref: np.ndarray | None = None
 
-    def avoidance(self, model: Any, distance: float) -> np.ndarray:
-        if not (distance == self.distance or (math.isnan(distance) and self.avoid.size)):
-            self.avoid = plan.avoidance_vector(model, distance)
-            self.distance = distance
-        return self.avoid
+    def tables_for(self, model: Any, distances: np.ndarray, has_attract: bool) -> plan.Tables:
+        key = (tuple(np.asarray(distances).tolist()), bool(has_attract))
+        if self.tables is None or key != self.key:
+            self.tables = plan.tables(model, distances, has_attract)
+            self.key = key
+        return self.tables
 
 
 class _Memo:
-    """The :class:`_Static` of the last model seen (a cache, keyed on identity: models are
-    frozen, so one built once serves every call with that model)."""
+    """The :class:`_Static` of the last model seen (keyed on identity: models are frozen)."""
 
     entry: _Static | None = None
 
@@ -101,33 +64,24 @@ def _static(model: Any) -> _Static:
     return e
 
 
-def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, float]:
-    """The arguments of the :mod:`.loop` kernels for ``n`` steps of ``model`` from ``state``, and
-    the avoidance distance D (ft) they use."""
+def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
+    """The arguments of :func:`loop.kernel_serial` for ``n`` steps of ``model`` from
+    ``state``, and the avoidance distances D (ft) per group they use."""
     st = _static(model)
-    st.arrays(model)
     x = np.ascontiguousarray(state.x, dtype=np.float64)
     alive = np.ascontiguousarray(state.alive, dtype=np.bool_)
-    act = np.flatnonzero(alive)
-    distance = plan.avoidance_distance(model, act.size)
+    group = np.ascontiguousarray(state.group, dtype=np.int64)
+    act = alive.nonzero()[0]
+    distances = model.avoidance_distances(alive, group)
     if st.fixed:
-        ref, attract = st.ref, st.attract
+        if st.ref is None:
+            st.ref = plan.reference_rows(model, 0, 1)
+        ref = st.ref
     else:
-        ref, attract = plan.reference_arrays(model, int(state.step), n)
-    args = (
-        x,
-        alive,
-        act.astype(np.int64, copy=False),
-        int(n),
-        ref,
-        st.formation,
-        st.avoidance(model, distance),
-        attract,
-        st.vehicle,
-        st.oc,
-        st.orad,
-    )
-    return args, distance
+        ref = plan.reference_rows(model, int(state.step), int(n))
+    has_attract = bool(ref[:, -1].any())
+    tb = st.tables_for(model, distances, has_attract)
+    return (x, alive, act, group, int(n), ref, tb), distances
 
 
 def advance(model: Any, state: Any, n: int) -> tuple[Any, Any]:
@@ -136,28 +90,63 @@ def advance(model: Any, state: Any, n: int) -> tuple[Any, Any]:
     Returns the new state and the :class:`~swarmfield.engine.Diagnostics` of the command of
     the last step taken (at the state before it). If a step makes a live robot's state
     non-finite, the loop stops after that step: the state returned is that non-finite state
-    (``state.step`` tells which step), as :func:`swarmfield.engine.step` would have returned
-    it. Raises ValueError when the model is not supported or a live position is not finite.
+    (``state.step`` tells which step). Raises ValueError when a live position is not finite.
     """
     from swarmfield.engine import Diagnostics
 
-    reason = _static(model).reason
-    if reason is not None:
-        raise ValueError(f"the compiled step does not support {reason}")
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
-    if state.x.ndim != 2 or state.x.shape[1] != len(model.vehicle.columns):
+    cols = model.columns
+    if state.x.ndim != 2 or state.x.shape[1] != len(cols):
         raise ValueError(
-            f"state: expected {len(model.vehicle.columns)} columns for vehicle "
-            f"{model.vehicle.name!r}, got shape {state.x.shape}"
+            f"state: expected {len(cols)} columns ({', '.join(cols)}), got shape {state.x.shape}"
         )
-    args, distance = kernel_args(model, state, n)
-    workers = numba.get_num_threads()
-    if workers > 1 and args[2].size >= PARALLEL_MIN:
+    args, distances = kernel_args(model, state, n)
+    workers = threads() if args[2].size >= PARALLEL_MIN else 1
+    if workers > 1:
         x, nearest, clearance, done, status = threaded.run(args, workers)
     else:
         x, nearest, clearance, done, status = loop.kernel_serial(*args)
     if status == loop.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
-    new = replace(state, step=int(state.step) + int(done), x=x)
-    return new, Diagnostics(nearest, clearance, distance)
+    new = type(state)(
+        int(state.step) + int(done), state.ids, state.alive, x, state.next_id, state.group,
+        state.dim,
+    )  # fmt: skip
+    d0 = float(distances[0]) if distances.size else math.nan
+    return new, Diagnostics(nearest, clearance, d0, distances)
+
+
+def diagnostics(model: Any, state: Any) -> Any:
+    """The :class:`~swarmfield.engine.Diagnostics` of the command at ``state`` (what
+    :func:`advance` would return for the step from it), without keeping the step: the
+    fused kernel itself, so a run needs no other compiled code."""
+    return advance(model, state, 1)[1]
+
+
+def terms(
+    model: Any, positions: Any, alive: Any, ref: Any, group: Any = None
+) -> tuple[dict[str, np.ndarray], Any]:
+    """Every term of eq. (15)/(16) at ``positions`` (N, d) for the reference ``ref``, keyed by
+    :data:`~swarmfield.fields.command.TERMS`, and the diagnostics (live robots exert and feel
+    the robot–robot term; the others feel all the rest)."""
+    from swarmfield.engine import Diagnostics
+
+    p = np.ascontiguousarray(positions, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != model.dim:
+        raise ValueError(f"positions: expected shape (N, {model.dim}), got {p.shape}")
+    n = p.shape[0]
+    a = np.ascontiguousarray(alive, dtype=np.bool_)
+    g = np.zeros(n, np.int64) if group is None else np.ascontiguousarray(group, dtype=np.int64)
+    distances = model.avoidance_distances(a, g)
+    R = np.zeros((1, 10))
+    has_attract = plan.reference_row(ref, R[0])
+    tb = plan.tables(model, distances, has_attract)
+    out = np.zeros((7, n, 3))
+    near = np.full(n, math.inf)
+    clear = np.full(n, math.inf)
+    if not loop.evaluate(p, a, g, R, tb, out, near, clear):
+        raise ValueError(POSITION_ERROR)
+    d0 = float(distances[0]) if distances.size else math.nan
+    res = {name: out[j, :, : model.dim].copy() for j, name in enumerate(TERMS)}
+    return res, Diagnostics(near, clear, d0, distances)

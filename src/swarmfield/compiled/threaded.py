@@ -5,8 +5,8 @@ measurable; within a step the compiled parts (:mod:`.loop`) release the GIL and 
 ``workers`` threads:
 
 1. :func:`loop.build` (one work item): the cell list and the canonical order;
-2. the neighbour sweep: dense layout, the even cell rows split into work items, then the odd
-   rows; hashed layout, chunks of robots;
+2. the neighbour sweep: dense layout, the even cell layers split into work items, then the odd
+   ones; hashed layout, chunks of robots;
 3. :func:`loop.rows`: the command and vehicle step, robots split into work items.
 
 The split of the work is fixed by the problem size alone and every item writes disjoint rows,
@@ -20,8 +20,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from swarmfield.compiled import cells, loop
-from swarmfield.compiled.cells import A_ON
+from swarmfield.compiled import loop
+from swarmfield.neighbors import cells
 
 #: Work items per worker thread and part of a step (several, for load balance).
 ITEMS_PER_WORKER = 2
@@ -36,20 +36,16 @@ def _splits(total: int, parts: int) -> list[tuple[int, int]]:
 
 def run(args: tuple, workers: int) -> tuple:
     """:func:`loop.kernel_serial` (same arguments, same result) on ``workers`` threads."""
-    x0, alive, act, n, ref, fv, av, tv, vv, oc, orad = args
+    x0, alive, act, group, n, ref, tb = args
     m = act.size
-    X, ids, order = loop.gather(x0, act)
+    X, ids, grp = loop.gather(x0, act, group)
     XN = np.empty_like(X)
-    sid = ids.copy()
-    cl = np.empty((m, 2), dtype=np.int64)
-    key = np.empty(m, dtype=np.int64)
-    sp = np.empty((m, 2))
-    starts = np.empty(4 * m + 66, dtype=np.int64)
-    acc = np.zeros((m, 3))
+    ws = loop.new_workspace(m)
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
     items = workers * ITEMS_PER_WORKER
     robot_items = _splits(m, items)
+    chunk_items = _splits(int(cells.chunk_tasks(m)), items)
     done = 0
     status = loop.STATUS_OK
 
@@ -60,57 +56,34 @@ def run(args: tuple, workers: int) -> tuple:
     with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="swarmfield") as pool:
         for s in range(n):
             k = s if ref.shape[0] > 1 else 0
-            if av[A_ON] != 0.0:
-                ok, dense, nx, ny, mask = pool.submit(
-                    loop.build, X, ids, av, cl, key, order, sp, sid, starts, acc
-                ).result()
-                if not ok:
-                    status = loop.STATUS_BAD_POSITION
-                    break
-                if m >= 2 and dense:
+            ok, dense, nx, ny, nz, mask = pool.submit(loop.build, X, ids, grp, tb, ws).result()
+            if not ok:
+                status = loop.STATUS_BAD_POSITION
+                break
+            if tb.avoid_on and m >= 2:
+                if dense:
+                    layers = nz if tb.dim == 3 else ny
                     for phase in (0, 1):
                         wait(
-                            pool.submit(
-                                loop.dense_rows, phase, t0, t1, sp, sid, starts, nx, ny, av, acc
-                            )
-                            for t0, t1 in _splits(cells.dense_tasks(ny, phase), items)
+                            pool.submit(loop.dense_part, phase, t0, t1, nx, ny, nz, tb, ws)
+                            for t0, t1 in _splits(int(cells.layer_tasks(layers, phase)), items)
                         )
-                elif m >= 2:
+                else:
                     wait(
-                        pool.submit(
-                            loop.hashed_chunks, c0, c1, sp, sid, cl, order, starts, mask, av, acc
-                        )
-                        for c0, c1 in _splits(cells.hashed_tasks(m), items)
+                        pool.submit(loop.hashed_part, c0, c1, mask, tb, ws)
+                        for c0, c1 in chunk_items
                     )
             bad = sum(
                 wait(
-                    pool.submit(
-                        loop.rows,
-                        lo,
-                        hi,
-                        X,
-                        order,
-                        acc,
-                        ref,
-                        k,
-                        fv,
-                        av,
-                        tv,
-                        vv,
-                        oc,
-                        orad,
-                        XN,
-                        near,
-                        clear,
-                    )  # fmt: skip
+                    pool.submit(loop.rows, lo, hi, X, ws, ref, k, tb, XN, near, clear)
                     for lo, hi in robot_items
                 )
             )
             X, XN = XN, X
-            ids, sid = sid, ids
+            loop.commit(ws, ids, grp)
             done += 1
             if bad:
                 status = loop.STATUS_NONFINITE
                 break
-    x, near_all, clear_all = loop.scatter(x0, alive, X, ids, near, clear, oc, orad, av)
+    x, near_all, clear_all = loop.scatter(x0, alive, X, ids, near, clear, tb)
     return x, near_all, clear_all, done, status

@@ -9,16 +9,20 @@ magnitude (≤ 1/2); ``shape="gradient"`` uses eq. (13), f_N·(−2ωΔ), whose 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from swarmfield.fields.limiting import s_attract
-from swarmfield.fields.normal import symmetric_gradient, unit
+from swarmfield._jit import driver, record, scalar, table
+from swarmfield.fields.limiting import s_attract_eq12
+from swarmfield.fields.normal import as_rows, symmetric_gradient_eq8, unit3
 
 FloatArray = NDArray[np.float64]
+
+SHAPE_UNIT, SHAPE_GRADIENT = 0, 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,10 +35,68 @@ class AttractionParams:
     normal_literal: bool = False
     gain: float = 1.0
 
+    def __post_init__(self) -> None:
+        for name in ("alpha", "omega"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be a finite number > 0; got {v!r}")
+        if not (math.isfinite(self.gain) and self.gain >= 0):
+            raise ValueError(f"gain: must be a finite number >= 0; got {self.gain!r}")
+        if self.shape not in ("unit", "gradient"):
+            raise ValueError(f"shape: must be one of unit, gradient; got {self.shape!r}")
+
+
+ATTRACTION_DTYPE = np.dtype(
+    [("on", "i8"), ("alpha", "f8"), ("omega", "f8"), ("shape", "i8"), ("literal", "i8"),
+     ("gain", "f8")],
+    align=True,
+)  # fmt: skip
+
+
+def attraction_record(params: AttractionParams | None, on: bool = True) -> np.record:
+    """The :data:`ATTRACTION_DTYPE` record; ``on`` False (or no params) switches it off."""
+    r = record(ATTRACTION_DTYPE)
+    if params is None:
+        return r
+    r.on = int(on)
+    r.alpha, r.omega, r.gain = params.alpha, params.omega, params.gain
+    r.shape = SHAPE_UNIT if params.shape == "unit" else SHAPE_GRADIENT
+    r.literal = int(params.normal_literal)
+    return r
+
+
+@scalar
+def attraction_eq14(qx, qy, qz, T):
+    """Eq. (14) at offset Δ = p − p_attract (ft): gain·S_attract(ρ)·d_attract.
+
+    d_attract is the unit vector toward the point ("unit") or eq. (13), f_N·(−2ωΔ)
+    ("gradient"; with the printed, unsquared f_N of eq. (7) when ``T.literal``).
+    """
+    rho = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if T.shape == SHAPE_UNIT:
+        vx, vy, vz = unit3(-qx, -qy, -qz)
+    else:
+        vx, vy, vz = symmetric_gradient_eq8(qx, qy, qz, T.omega, T.literal)
+    w = T.gain * s_attract_eq12(rho, T.alpha)
+    return w * vx, w * vy, w * vz
+
+
+@driver
+def _attraction_rows(q, Tt, out):
+    T = Tt[0]
+    three = q.shape[1] == 3
+    for i in range(q.shape[0]):
+        qz = q[i, 2] if three else 0.0
+        vx, vy, vz = attraction_eq14(q[i, 0], q[i, 1], qz, T)
+        out[i, 0] = vx
+        out[i, 1] = vy
+        if three:
+            out[i, 2] = vz
+
 
 def attraction_distance(positions: ArrayLike, point: ArrayLike) -> FloatArray:
     """Distance (N,) in ft from each robot to the attractive point."""
-    q = np.asarray(positions, dtype=np.float64) - np.asarray(point, dtype=np.float64)
+    q = as_rows(positions, "positions") - np.asarray(point, dtype=np.float64).reshape(1, -1)
     return np.sqrt(np.einsum("nk,nk->n", q, q))
 
 
@@ -42,10 +104,8 @@ def attraction_field(
     positions: ArrayLike, point: ArrayLike, params: AttractionParams
 ) -> FloatArray:
     """Eq. (14): S_attract·d_attract toward ``point`` (d,), shape (N, d)."""
-    q = np.asarray(positions, dtype=np.float64) - np.asarray(point, dtype=np.float64)
-    rho = np.sqrt(np.einsum("nk,nk->n", q, q))
-    if params.shape == "unit":
-        vec = unit(-q)
-    else:
-        vec = symmetric_gradient(q, params.omega, literal=params.normal_literal)
-    return (params.gain * s_attract(rho, params.alpha))[:, None] * vec
+    p = as_rows(positions, "positions")
+    q = np.ascontiguousarray(p - np.asarray(point, dtype=np.float64).reshape(1, -1))
+    out = np.empty_like(q)
+    _attraction_rows(q, table(ATTRACTION_DTYPE, [attraction_record(params)]), out)
+    return out

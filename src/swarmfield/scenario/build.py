@@ -1,44 +1,85 @@
 """Turning a validated :class:`Scenario` into engine values: a :class:`Model` and a first state.
 
 This is the only place where configuration meets the engine; the engine never sees a dict.
+A scenario with ``[swarm]`` alone has one group, named "default"; ``[[swarm.groups]]`` give
+one :class:`~swarmfield.engine.Group` each, their ``formation`` and ``avoidance`` keys over the
+scenario's, their ``vehicle`` parameters over ``[vehicle]``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from swarmfield.engine import Model, SwarmState
+from swarmfield.engine import Group, Model, SwarmState
 from swarmfield.fields.attraction import AttractionParams
 from swarmfield.fields.avoidance import AvoidanceParams
 from swarmfield.fields.formation import FormationParams
 from swarmfield.reference import FixedReference, PathReference, Reference
 from swarmfield.scenario.load import ScenarioError
-from swarmfield.scenario.schema import Scenario, Spawn
-from swarmfield.vehicles import make_vehicle
+from swarmfield.scenario.schema import Avoidance, Formation, Scenario, Spawn
+from swarmfield.vehicles import make_vehicle, vehicle_parameters
 from swarmfield.vehicles.base import Vehicle
 
 
-def build_vehicle(sc: Scenario) -> Vehicle:
-    """The vehicle model of ``swarm.vehicle`` with the ``[vehicle]`` parameters it takes."""
-    params = sc.vehicle.model_dump(exclude_none=True)
+def _vehicle_params(table: dict, model: str, strict: bool, where: str) -> dict:
+    """Keyword parameters of ``model`` from a ``[vehicle]``-like table (degrees → rad).
+
+    ``strict``: a key the model does not take is an error (else it is left out: the
+    scenario's ``[vehicle]`` applies to each group's model where it can)."""
+    params = dict(table)
     if "steer_limit_deg" in params:
         params["steer_limit"] = float(np.deg2rad(params.pop("steer_limit_deg")))
+    if not strict:
+        allowed = set(vehicle_parameters(model))
+        params = {k: v for k, v in params.items() if k in allowed}
+    return params
+
+
+def _make(model: str, params: dict, where: str, sc: Scenario) -> Vehicle:
     try:
-        vehicle = make_vehicle(sc.swarm.vehicle, **params)
+        vehicle = make_vehicle(model, **params)
     except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"vehicle: {exc}") from None
+        raise ScenarioError(f"{where}: {exc}") from None
     if sc.dt > vehicle.max_dt:
-        raise ScenarioError(
-            f"dt = {sc.dt}: must be <= {vehicle.max_dt} s for vehicle {sc.swarm.vehicle!r}"
-        )
+        raise ScenarioError(f"dt = {sc.dt}: must be <= {vehicle.max_dt} s for vehicle {model!r}")
     return vehicle
 
 
-def build_formation(sc: Scenario) -> FormationParams:
-    """:class:`FormationParams` from ``[formation]`` (resolved)."""
-    f = sc.formation
+def build_vehicle(sc: Scenario, k: int = 0) -> Vehicle:
+    """The vehicle model of group ``k`` (``swarm.vehicle`` without groups) with the
+    ``[vehicle]`` parameters it takes."""
+    base = sc.vehicle.model_dump(exclude_none=True)
+    groups = sc.swarm.groups
+    if groups is None:
+        return _make(sc.swarm.vehicle, _vehicle_params(base, sc.swarm.vehicle, True, ""), "vehicle",
+                     sc)  # fmt: skip
+    g = groups[k]
+    model = g.model
+    params = _vehicle_params(base, model, False, "vehicle")
+    if not isinstance(g.vehicle, str):
+        own = g.vehicle.model_dump(exclude_none=True)
+        own.pop("model")
+        params.update(_vehicle_params(own, model, True, f"swarm.groups[{k}].vehicle"))
+    return _make(model, params, f"swarm.groups[{k}].vehicle", sc)
+
+
+def _check_vehicle_keys(sc: Scenario) -> None:
+    """With groups: every ``[vehicle]`` key must be taken by some group's model."""
+    if sc.swarm.groups is None:
+        return
+    taken = {p for g in sc.swarm.groups for p in vehicle_parameters(g.model)}
+    for key in sc.vehicle.model_dump(exclude_none=True):
+        name = "steer_limit" if key == "steer_limit_deg" else key
+        if name not in taken:
+            models = ", ".join(sorted({g.model for g in sc.swarm.groups}))
+            raise ScenarioError(f"vehicle.{key}: no vehicle of this swarm ({models}) takes it")
+
+
+def formation_params(sc: Scenario, f: Formation) -> FormationParams:
+    """:class:`FormationParams` from a (resolved) ``[formation]`` table."""
+    widths = (f.alpha, f.beta) if sc.dim == 2 else (f.alpha, f.beta, f.gamma or f.beta)
     return FormationParams(
-        widths=(f.alpha, f.beta),
+        widths=widths,
         d_c=f.d_c,
         alpha_out=f.alpha_out,
         alpha_perp=f.alpha_perp,
@@ -52,7 +93,35 @@ def build_formation(sc: Scenario) -> FormationParams:
         limiting=f.limiting,
         inner=f.inner or "s_in",
         alpha_attract=sc.attraction.alpha,
+        shape=f.shape if sc.dim == 3 else "ring",
+        plane_normal=tuple(f.plane_normal),
+        alpha_plane=f.alpha_plane,
     )
+
+
+def build_formation(sc: Scenario, k: int = 0) -> FormationParams:
+    """:class:`FormationParams` of group ``k`` (the scenario's ``[formation]`` without groups)."""
+    return formation_params(sc, sc.group_formation(k))
+
+
+def avoidance_params(a: Avoidance) -> tuple[AvoidanceParams | None, float | None]:
+    """:class:`AvoidanceParams` of a (resolved) ``[avoidance]`` table and its auto fraction."""
+    if not a.enabled:
+        return None, None
+    auto = a.auto_fraction if a.distance == "auto" else None
+    params = AvoidanceParams(
+        alpha=a.alpha,
+        omega=a.omega,
+        distance=6.0 if a.distance in (None, "auto") else float(a.distance),
+        obstacle_distance=2.0 if a.obstacle_distance is None else a.obstacle_distance,
+        shape=a.shape or "unit",
+        away=a.direction != "toward",
+        normal_literal=a.normal == "literal",
+        tol=a.tol,
+        algorithm=a.algorithm,
+        obstacle_measure=a.obstacle_measure or "surface",
+    )
+    return params, auto
 
 
 def build_reference(sc: Scenario) -> Reference:
@@ -69,27 +138,22 @@ def build_reference(sc: Scenario) -> Reference:
         orient=p.orient,
         heading0=sc.formation.orientation,
         attract_fixed=point,
+        attract_moving=p.attract == "moving",
     )
+
+
+def build_groups(sc: Scenario) -> tuple[Group, ...]:
+    """One :class:`Group` per group of the scenario."""
+    _check_vehicle_keys(sc)
+    out = []
+    for k, name in enumerate(sc.swarm.group_names):
+        avoid, auto = avoidance_params(sc.group_avoidance(k))
+        out.append(Group(name, build_formation(sc, k), build_vehicle(sc, k), avoid, auto))
+    return tuple(out)
 
 
 def build_model(sc: Scenario) -> Model:
     """The engine :class:`Model` of a scenario."""
-    a = sc.avoidance
-    avoidance = None
-    auto = None
-    if a.enabled:
-        auto = a.auto_fraction if a.distance == "auto" else None
-        avoidance = AvoidanceParams(
-            alpha=a.alpha,
-            omega=a.omega,
-            distance=6.0 if a.distance in (None, "auto") else float(a.distance),
-            obstacle_distance=a.obstacle_distance,
-            shape=a.shape or "unit",
-            away=a.direction != "toward",
-            normal_literal=a.normal == "literal",
-            tol=a.tol,
-            algorithm=a.algorithm,
-        )
     t = sc.attraction
     attraction = AttractionParams(
         alpha=t.alpha,
@@ -99,32 +163,30 @@ def build_model(sc: Scenario) -> Model:
         gain=t.gain,
     )
     obstacles = sc.obstacles
-    model = Model(
-        formation=build_formation(sc),
+    return Model(
         reference=build_reference(sc),
-        vehicle=build_vehicle(sc),
         dt=sc.dt,
-        avoidance=avoidance,
         attraction=attraction,
-        obstacle_centers=np.array([o.center for o in obstacles], dtype=np.float64).reshape(-1, 2),
+        obstacle_centers=np.array([o.center for o in obstacles], dtype=np.float64).reshape(
+            -1, sc.dim
+        ),
         obstacle_radii=np.array([o.radius for o in obstacles], dtype=np.float64),
-        auto_fraction=auto,
         backend=sc.engine.backend,
+        groups=build_groups(sc),
     )
-    if sc.engine.backend == "numba":  # fail before any work, not at the first step
-        from swarmfield.compiled import unsupported
-
-        reason = unsupported(model)
-        if reason is not None:
-            raise ScenarioError(
-                f"engine.backend = 'numba': the compiled step does not support {reason}"
-            )
-    return model
 
 
-def spawn_positions(spawn: Spawn, count: int, rng: np.random.Generator) -> np.ndarray:
-    """``count`` positions (count, 2) ft drawn for ``spawn`` from ``rng``."""
+def spawn_positions(spawn: Spawn, count: int, rng: np.random.Generator, dim: int = 2) -> np.ndarray:
+    """``count`` positions (count, dim) ft drawn for ``spawn`` from ``rng``.
+
+    "uniform_disc", "ring" and "grid" lie in the horizontal plane through the centre (at its
+    z in 3D); "uniform_ball" fills the ball of ``radius`` (3D).
+    """
     c = np.asarray(spawn.center, dtype=np.float64)
+    if spawn.kind == "uniform_ball":
+        v = rng.normal(size=(count, 3))
+        v /= np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+        return c + v * (spawn.radius * np.cbrt(rng.random(count)))[:, None]
     if spawn.kind == "uniform_disc":
         r = spawn.radius * np.sqrt(rng.random(count))
         th = rng.uniform(-np.pi, np.pi, count)
@@ -136,8 +198,10 @@ def spawn_positions(spawn: Spawn, count: int, rng: np.random.Generator) -> np.nd
         g = (np.arange(side) - (side - 1) / 2.0) * (2.0 * spawn.radius / side)
         pts = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
         order = np.argsort(np.einsum("nk,nk->n", pts, pts), kind="stable")
-        return c + pts[order[:count]]
-    return c + np.stack([r * np.cos(th), r * np.sin(th)], axis=1)
+        flat = pts[order[:count]]
+        return c + (flat if dim == 2 else np.column_stack([flat, np.zeros(count)]))
+    flat = np.stack([r * np.cos(th), r * np.sin(th)], axis=1)
+    return c + (flat if dim == 2 else np.column_stack([flat, np.zeros(count)]))
 
 
 def spawn_headings(spawn_heading: str | float, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -147,21 +211,55 @@ def spawn_headings(spawn_heading: str | float, count: int, rng: np.random.Genera
     return np.full(count, float(spawn_heading))
 
 
+def placement(
+    spawn: Spawn | None,
+    positions: list | None,
+    headings: list | None,
+    count: int,
+    rng: np.random.Generator,
+    dim: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (n, dim) ft and headings (n,) rad of robots placed as a ``[swarm]`` says."""
+    if positions is not None:
+        pos = np.asarray(positions, dtype=np.float64).reshape(-1, dim)
+        head = np.zeros(pos.shape[0]) if headings is None else np.asarray(headings, float)
+        return pos, head
+    sp = spawn or Spawn(center=[0.0] * dim)
+    return spawn_positions(sp, count, rng, dim), spawn_headings(sp.heading, count, rng)
+
+
+def rows_for(model: Model, k: int, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
+    """State rows (n, len(model.columns)) of group k's robots at rest: the group's vehicle
+    columns filled, the other vehicles' columns 0."""
+    own = model.groups[k].vehicle.initial_state(positions, headings)
+    cols = model.columns
+    out = np.zeros((own.shape[0], len(cols)))
+    for j, c in enumerate(model.groups[k].vehicle.state_columns(model.dim)):
+        out[:, cols.index(c)] = own[:, j]
+    return out
+
+
 def initial_state(sc: Scenario, model: Model, rng: np.random.Generator) -> SwarmState:
-    """The swarm at t = 0: ids 0 … count−1 in spawn order, all alive."""
+    """The swarm at t = 0: ids 0 … n−1 in spawn order, group after group, all alive."""
     s = sc.swarm
-    if s.positions is not None:
-        pos = np.asarray(s.positions, dtype=np.float64)
-        head = np.zeros(pos.shape[0]) if s.headings is None else np.asarray(s.headings, float)
+    blocks, groups = [], []
+    if s.groups is None:
+        pos, head = placement(s.spawn, s.positions, s.headings, s.n, rng, sc.dim)
+        blocks.append(rows_for(model, 0, pos, head))
+        groups.append(np.zeros(pos.shape[0], np.int64))
     else:
-        spawn = s.spawn or Spawn()
-        pos = spawn_positions(spawn, s.n, rng)
-        head = spawn_headings(spawn.heading, s.n, rng)
-    n = pos.shape[0]
+        for k, g in enumerate(s.groups):
+            pos, head = placement(g.spawn, g.positions, g.headings, g.n, rng, sc.dim)
+            blocks.append(rows_for(model, k, pos, head))
+            groups.append(np.full(pos.shape[0], k, np.int64))
+    x = np.concatenate(blocks, axis=0)
+    n = x.shape[0]
     return SwarmState(
         step=0,
         ids=np.arange(n, dtype=np.int64),
         alive=np.ones(n, dtype=bool),
-        x=model.vehicle.initial_state(pos, head),
+        x=x,
         next_id=n,
+        group=np.concatenate(groups),
+        dim=sc.dim,
     )

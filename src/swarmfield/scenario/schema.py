@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -20,7 +20,13 @@ NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 #: |coordinate| bound (ft): float64 still resolves 1e-4 ft there; keeps ρ² far from overflow.
 MAX_COORD = 1e12
 Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD, allow_inf_nan=False)]
-Vec = Annotated[list[Coord], Field(min_length=2, max_length=2)]
+#: A point or offset: [x, y] in 2D, [x, y, z] in 3D (ft); checked against ``dim``.
+Vec = Annotated[list[Coord], Field(min_length=2, max_length=3)]
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+VEHICLE_NAMES = ("point", "unicycle", "rc_truck", "uav")
+VehicleName = Literal["point", "unicycle", "rc_truck", "uav"]
+#: Vehicles that move in the plane only.
+GROUND_VEHICLES = ("unicycle", "rc_truck")
 
 MAX_ROBOTS = 10_000_000
 #: Steps in a run at most (time = step·dt stays exact in float64 far beyond this).
@@ -34,51 +40,13 @@ class _Table(BaseModel):
 class Spawn(_Table):
     """Random initial placement (uses the run's seeded generator)."""
 
-    kind: Literal["uniform_disc", "ring", "grid"] = "uniform_disc"
+    #: "uniform_disc", "ring" and "grid" lie in the horizontal plane through ``center``;
+    #: "uniform_ball" fills the ball (3D).
+    kind: Literal["uniform_disc", "ring", "grid", "uniform_ball"] = "uniform_disc"
     center: Vec = [0.0, 0.0]
     radius: Annotated[float, Field(gt=0, le=MAX_COORD, allow_inf_nan=False)] = 15.0
     #: "random" (uniform in (−π, π]) or a fixed heading in rad for every robot.
     heading: Literal["random"] | Finite = "random"
-
-
-class Swarm(_Table):
-    """``[swarm]``: how many robots, which vehicle, where they start."""
-
-    count: Annotated[int, Field(ge=1, le=MAX_ROBOTS)] | None = None
-    vehicle: Literal["point", "unicycle", "rc_truck"] = "rc_truck"
-    spawn: Spawn | None = None
-    positions: list[Vec] | None = None
-    headings: list[Finite] | None = None
-
-    @model_validator(mode="after")
-    def _placement(self) -> Swarm:
-        if self.positions is not None and self.spawn is not None:
-            raise ValueError("swarm.spawn and swarm.positions are mutually exclusive; give one")
-        if self.positions is None:
-            if self.count is None:
-                raise ValueError(
-                    "swarm.count is required with swarm.spawn (allowed: 1 to 10000000)"
-                )
-            if self.headings is not None:
-                raise ValueError("swarm.headings needs swarm.positions")
-        else:
-            if len(self.positions) == 0:
-                raise ValueError("swarm.positions is empty; give at least one [x, y]")
-            if self.count is not None and self.count != len(self.positions):
-                raise ValueError(
-                    f"swarm.count = {self.count} but swarm.positions has {len(self.positions)} rows"
-                )
-            if self.headings is not None and len(self.headings) != len(self.positions):
-                raise ValueError(
-                    f"swarm.headings has {len(self.headings)} values for "
-                    f"{len(self.positions)} positions"
-                )
-        return self
-
-    @property
-    def n(self) -> int:
-        """Number of robots at the start."""
-        return len(self.positions) if self.positions is not None else int(self.count or 0)
 
 
 class VehicleTable(_Table):
@@ -92,6 +60,16 @@ class VehicleTable(_Table):
     k_heading: Pos | None = None
     max_turn_rate: Pos | None = None
     heading_setpoint: Literal["atan2", "literal"] | None = None
+    #: uav: ft/s² and ft/s.
+    max_accel: Pos | None = None
+    max_climb_rate: Pos | None = None
+
+
+class VehicleSpec(VehicleTable):
+    """A group's ``vehicle = { model = "rc_truck", kp = 5.0 }``: the model and its own
+    parameters (over the scenario's ``[vehicle]``)."""
+
+    model: VehicleName
 
 
 class Formation(_Table):
@@ -114,6 +92,20 @@ class Formation(_Table):
     n_perp: Literal["squared", "literal"] | None = None
     limiting: bool = True
     inner: Literal["s_in", "s_attract"] | None = None
+    #: 3D (``dim = 3``): γ of the trivariate normal (1/ft², default β), the shape ("ring": a
+    #: band in the plane with normal ``plane_normal``, in the formation frame; "shell": the
+    #: ellipsoid surface) and the steepness of the ring's plane term (1/ft).
+    gamma: Pos | None = None
+    shape: Literal["ring", "shell"] = "ring"
+    plane_normal: Vec3 = [0.0, 0.0, 1.0]
+    alpha_plane: Pos = 1.0
+
+    @field_validator("plane_normal")
+    @classmethod
+    def _normal(cls, v: list[float]) -> list[float]:
+        if not any(x != 0.0 for x in v):
+            raise ValueError("plane_normal must not be [0, 0, 0]")
+        return v
 
 
 class Avoidance(_Table):
@@ -125,7 +117,10 @@ class Avoidance(_Table):
     #: ft, or "auto": a fraction of the even spacing of the live robots on the band.
     distance: Pos | Literal["auto"] | None = None
     auto_fraction: Annotated[float, Field(gt=0, le=1.5)] = 0.95
-    obstacle_distance: Pos = 2.0
+    #: ft: obstacles repel from this distance, measured by ``obstacle_measure``.
+    obstacle_distance: Pos | None = None
+    #: "surface": the clearance to the obstacle's surface; "center": to its centre (printed).
+    obstacle_measure: Literal["surface", "center"] | None = None
     shape: Literal["unit", "gradient"] | None = None
     direction: Literal["away", "toward"] | None = None
     normal: Literal["squared", "literal"] | None = None
@@ -145,6 +140,126 @@ class Attraction(_Table):
     point: Vec | None = None
 
 
+def _placement_problem(
+    where: str,
+    count: int | None,
+    spawn: Spawn | None,
+    positions: list | None,
+    headings: list | None,
+) -> str | None:
+    """Why a placement (``count`` + ``spawn``, or ``positions`` [+ ``headings``]) is invalid."""
+    if positions is not None and spawn is not None:
+        return f"{where}spawn and {where}positions are mutually exclusive; give one"
+    if positions is None:
+        if count is None:
+            return f"{where}count is required with {where}spawn (allowed: 1 to {MAX_ROBOTS})"
+        if headings is not None:
+            return f"{where}headings needs {where}positions"
+        return None
+    if len(positions) == 0:
+        return f"{where}positions is empty; give at least one [x, y]"
+    if count is not None and count != len(positions):
+        return f"{where}count = {count} but {where}positions has {len(positions)} rows"
+    if headings is not None and len(headings) != len(positions):
+        return f"{where}headings has {len(headings)} values for {len(positions)} positions"
+    return None
+
+
+def _override_table(model: type[BaseModel], name: str, shared: tuple[str, ...]):
+    """``model`` with every field optional (None: the scenario's value), less ``shared``."""
+    fields: dict[str, Any] = {
+        k: (f.annotation | None, None) for k, f in model.model_fields.items() if k not in shared
+    }
+    return create_model(name, __base__=_Table, **fields)
+
+
+FormationOverride = _override_table(Formation, "FormationOverride", ("center", "orientation"))
+AvoidanceOverride = _override_table(Avoidance, "AvoidanceOverride", ())
+
+
+class GroupTable(_Table):
+    """One ``[[swarm.groups]]`` entry: robots of one kind, with their own parameters.
+
+    ``vehicle`` is a model name or ``{ model = "...", <its [vehicle] parameters> }``;
+    ``formation`` and ``avoidance`` override keys of the scenario's tables for this group.
+    """
+
+    name: Annotated[
+        str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
+    ]
+    count: Annotated[int, Field(ge=1, le=MAX_ROBOTS)] | None = None
+    vehicle: VehicleName | VehicleSpec = "rc_truck"
+    spawn: Spawn | None = None
+    positions: list[Vec] | None = None
+    headings: list[Finite] | None = None
+    formation: FormationOverride | None = None
+    avoidance: AvoidanceOverride | None = None
+
+    @model_validator(mode="after")
+    def _placement(self) -> GroupTable:
+        problem = _placement_problem("", self.count, self.spawn, self.positions, self.headings)
+        if problem is not None:
+            raise ValueError(problem)
+        return self
+
+    @property
+    def n(self) -> int:
+        """Number of robots at the start."""
+        return len(self.positions) if self.positions is not None else int(self.count or 0)
+
+    @property
+    def model(self) -> str:
+        """The vehicle model's name."""
+        return self.vehicle if isinstance(self.vehicle, str) else self.vehicle.model
+
+
+class Swarm(_Table):
+    """``[swarm]``: how many robots, which vehicle, where they start; or ``groups``."""
+
+    count: Annotated[int, Field(ge=1, le=MAX_ROBOTS)] | None = None
+    vehicle: VehicleName = "rc_truck"
+    spawn: Spawn | None = None
+    positions: list[Vec] | None = None
+    headings: list[Finite] | None = None
+    #: Several kinds of robots in one swarm (instead of count/vehicle/spawn/positions).
+    groups: Annotated[list[GroupTable], Field(min_length=1)] | None = None
+
+    @model_validator(mode="after")
+    def _placement(self) -> Swarm:
+        if self.groups is not None:
+            given = sorted(
+                {"count", "vehicle", "spawn", "positions", "headings"} & self.model_fields_set
+            )
+            if given:
+                raise ValueError(
+                    f"swarm.{given[0]} and swarm.groups are mutually exclusive; with groups, "
+                    "give count, vehicle and spawn or positions in each group"
+                )
+            names = [g.name for g in self.groups]
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise ValueError(f"swarm.groups: the name {dup[0]!r} is given twice")
+            return self
+        problem = _placement_problem(
+            "swarm.", self.count, self.spawn, self.positions, self.headings
+        )
+        if problem is not None:
+            raise ValueError(problem)
+        return self
+
+    @property
+    def n(self) -> int:
+        """Number of robots at the start."""
+        if self.groups is not None:
+            return sum(g.n for g in self.groups)
+        return len(self.positions) if self.positions is not None else int(self.count or 0)
+
+    @property
+    def group_names(self) -> tuple[str, ...]:
+        """The groups' names (one group named "default" without ``groups``)."""
+        return ("default",) if self.groups is None else tuple(g.name for g in self.groups)
+
+
 class Path(_Table):
     """``[path]``: the virtual formation centre moves along ``waypoints`` at ``speed``."""
 
@@ -156,6 +271,9 @@ class Path(_Table):
     start: NonNeg = 0.0
     #: Turn the formation frame with the path direction.
     orient: bool = True
+    #: "always": the attractive point is ``lead`` ahead even while the centre waits or has
+    #: arrived; "moving": only while the centre moves (it circles a point, eq. (15), else).
+    attract: Literal["always", "moving"] = "always"
 
     @field_validator("waypoints")
     @classmethod
@@ -194,31 +312,20 @@ SETTABLE = ("formation", "avoidance", "attraction", "path", "obstacles", "vehicl
 
 
 class Addition(_Table):
-    """``add = {…}`` of an event: new robots, in the spawn forms of ``[swarm]``."""
+    """``add = {…}`` of an event: new robots, in the spawn forms of ``[swarm]``, joining
+    ``group`` (the first group when not given)."""
 
     count: Annotated[int, Field(ge=1, le=MAX_ROBOTS)] | None = None
     spawn: Spawn | None = None
     positions: list[Vec] | None = None
     headings: list[Finite] | None = None
+    group: str | None = None
 
     @model_validator(mode="after")
     def _placement(self) -> Addition:
-        if self.positions is not None and self.spawn is not None:
-            raise ValueError("spawn and positions are mutually exclusive; give one")
-        if self.positions is None:
-            if self.count is None:
-                raise ValueError("count is required with spawn (allowed: 1 to 10000000)")
-            if self.headings is not None:
-                raise ValueError("headings needs positions")
-            return self
-        if len(self.positions) == 0:
-            raise ValueError("positions is empty; give at least one [x, y]")
-        if self.count is not None and self.count != len(self.positions):
-            raise ValueError(f"count = {self.count} but positions has {len(self.positions)} rows")
-        if self.headings is not None and len(self.headings) != len(self.positions):
-            raise ValueError(
-                f"headings has {len(self.headings)} values for {len(self.positions)} positions"
-            )
+        problem = _placement_problem("", self.count, self.spawn, self.positions, self.headings)
+        if problem is not None:
+            raise ValueError(problem)
         return self
 
     @property
@@ -236,21 +343,30 @@ class Scatter(_Table):
 class Event(_Table):
     """One ``[[events]]`` entry, applied between steps at the first step with t ≥ ``at`` s.
 
-    Its actions run in this order: ``remove`` (ids of robots lost), ``add`` (new robots, new
-    ids), ``scatter`` (loss of configuration), ``set`` (scenario parameters by key path).
+    Its actions run in this order: ``remove`` (ids of robots lost), ``remove_group`` (every
+    live robot of the named groups lost), ``add`` (new robots, new ids), ``scatter`` (loss of
+    configuration), ``set`` (scenario parameters by key path).
     """
 
     at: NonNeg
     remove: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] | None = None
+    remove_group: Annotated[list[str], Field(min_length=1)] | None = None
     add: Addition | None = None
     scatter: Scatter | None = None
     #: ``{"formation.d_c" = 15.0, …}``: key paths of the scenario (nested tables are flattened).
     set: dict[str, Any] | None = None
 
+    @field_validator("remove_group", mode="before")
+    @classmethod
+    def _one_group(cls, v: Any) -> Any:
+        return [v] if isinstance(v, str) else v
+
     @model_validator(mode="after")
     def _something(self) -> Event:
-        if self.remove is None and self.add is None and self.scatter is None and self.set is None:
-            raise ValueError("nothing to do; give one of remove, add, scatter, set")
+        if all(
+            v is None for v in (self.remove, self.remove_group, self.add, self.scatter, self.set)
+        ):
+            raise ValueError("nothing to do; give one of remove, remove_group, add, scatter, set")
         if self.set is not None and not flatten_updates(self.set):
             raise ValueError('set is empty; give KEY = VALUE pairs, e.g. "formation.d_c" = 15.0')
         if self.remove is not None and len(frozenset(self.remove)) != len(self.remove):
@@ -334,6 +450,7 @@ def check_events(sc: Scenario) -> None:
 
     order = sorted(range(len(sc.events)), key=lambda k: sc.events[k].at)
     count = sc.swarm.n
+    groups = sc.swarm.group_names
     removed: set[int] = set()
     params: dict[str, Any] | None = None
     for k in order:
@@ -352,6 +469,9 @@ def check_events(sc: Scenario) -> None:
             if i in removed:
                 raise ValueError(f"{where}.remove: robot {i} is already removed")
         removed.update(e.remove or ())
+        for name in (*(e.remove_group or ()), *((e.add.group,) if e.add and e.add.group else ())):
+            if name not in groups:
+                raise ValueError(f"{where}: unknown group {name!r}; groups: {', '.join(groups)}")
         count += e.add.n if e.add is not None else 0
         if e.set is not None:
             for key in flatten_updates(e.set):
@@ -380,6 +500,8 @@ class Scenario(_Table):
     dt: Pos = 0.01
     record_every: Pos = 0.1
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 1
+    #: 2 (the paper: the plane) or 3 (the trivariate extension: every point has [x, y, z]).
+    dim: Literal[2, 3] = 2
     swarm: Swarm
     vehicle: VehicleTable = VehicleTable()
     formation: Formation = Formation()
@@ -410,6 +532,90 @@ class Scenario(_Table):
         return self
 
     @model_validator(mode="after")
+    def _dimension(self) -> Scenario:
+        for where, v in self.points():
+            if len(v) != self.dim:
+                raise ValueError(
+                    f"{where} = {v}: needs {self.dim} coordinates for dim = {self.dim}"
+                    + (" (set dim = 3 for 3D)" if len(v) == 3 else "")
+                )
+        if self.dim == 3:
+            for where, model in self.vehicle_models():
+                if model in GROUND_VEHICLES:
+                    raise ValueError(
+                        f"{where} = {model!r}: a ground vehicle; dim = 3 allows "
+                        f"{', '.join(v for v in VEHICLE_NAMES if v not in GROUND_VEHICLES)}"
+                    )
+        else:
+            spawns = [("swarm.spawn", self.swarm.spawn)] + [
+                (f"swarm.groups[{k}].spawn", g.spawn) for k, g in enumerate(self.swarm.groups or [])
+            ]
+            for where, sp in spawns:
+                if sp is not None and sp.kind == "uniform_ball":
+                    raise ValueError(f"{where}.kind = 'uniform_ball' needs dim = 3")
+            for k, g in enumerate(self.swarm.groups or []):
+                if g.formation is not None and g.formation.shape == "shell":
+                    raise ValueError(f"swarm.groups[{k}].formation.shape = 'shell' needs dim = 3")
+            if self.formation.shape == "shell":
+                raise ValueError("formation.shape = 'shell' needs dim = 3")
+        for k in range(len(self.swarm.groups or [])):
+            try:
+                self.group_formation(k)
+                self.group_avoidance(k)
+            except ValueError as exc:
+                raise ValueError(f"swarm.groups[{k}]: {exc}") from None
+        return self
+
+    def points(self) -> list[tuple[str, list[float]]]:
+        """(key path, coordinates) of every point of the scenario (checked against dim)."""
+        out: list[tuple[str, list[float]]] = [("formation.center", self.formation.center)]
+        sw = self.swarm
+        places = [("swarm", sw.spawn, sw.positions)] + [
+            (f"swarm.groups[{k}]", g.spawn, g.positions) for k, g in enumerate(sw.groups or [])
+        ]
+        for where, spawn, positions in places:
+            if spawn is not None:
+                out.append((f"{where}.spawn.center", spawn.center))
+            for j, p in enumerate(positions or []):
+                out.append((f"{where}.positions[{j}]", p))
+        if self.attraction.point is not None:
+            out.append(("attraction.point", self.attraction.point))
+        if self.path is not None:
+            out += [(f"path.waypoints[{j}]", w) for j, w in enumerate(self.path.waypoints)]
+        out += [(f"obstacles[{j}].center", o.center) for j, o in enumerate(self.obstacles)]
+        for k, e in enumerate(self.events):
+            if e.add is not None:
+                if e.add.spawn is not None:
+                    out.append((f"events[{k}].add.spawn.center", e.add.spawn.center))
+                out += [(f"events[{k}].add.positions[{j}]", p) for j, p in
+                        enumerate(e.add.positions or [])]  # fmt: skip
+        return out
+
+    def vehicle_models(self) -> list[tuple[str, str]]:
+        """(key path, model name) of each group's vehicle."""
+        if self.swarm.groups is None:
+            return [("swarm.vehicle", self.swarm.vehicle)]
+        return [(f"swarm.groups[{k}].vehicle", g.model) for k, g in enumerate(self.swarm.groups)]
+
+    def group_formation(self, k: int) -> Formation:
+        """Group k's formation: the scenario's, with the group's own keys over it."""
+        base = self.formation
+        groups = self.swarm.groups
+        if groups is None or groups[k].formation is None:
+            return base
+        own = groups[k].formation.model_dump(exclude_none=True)
+        return Formation.model_validate({**base.model_dump(), **own})
+
+    def group_avoidance(self, k: int) -> Avoidance:
+        """Group k's avoidance: the scenario's, with the group's own keys over it."""
+        base = self.avoidance
+        groups = self.swarm.groups
+        if groups is None or groups[k].avoidance is None:
+            return base
+        own = groups[k].avoidance.model_dump(exclude_none=True)
+        return Avoidance.model_validate({**base.model_dump(), **own})
+
+    @model_validator(mode="after")
     def _events(self) -> Scenario:
         if self.events:
             check_events(self)
@@ -435,6 +641,7 @@ class Scenario(_Table):
                 "perp": f.perp or ("literal" if lit else "rotated"),
                 "n_perp": f.n_perp or ("literal" if lit else "squared"),
                 "inner": f.inner or ("s_attract" if lit and self.path is not None else "s_in"),
+                "gamma": f.gamma if f.gamma is not None else f.beta,
             }
         )
         a = self.avoidance
@@ -444,6 +651,10 @@ class Scenario(_Table):
                 "shape": a.shape or ("gradient" if lit else "unit"),
                 "direction": a.direction or ("toward" if lit else "away"),
                 "normal": a.normal or ("literal" if lit else "squared"),
+                "obstacle_distance": a.obstacle_distance
+                if a.obstacle_distance is not None
+                else (f.d_c if lit else 2.0),
+                "obstacle_measure": a.obstacle_measure or ("center" if lit else "surface"),
             }
         )
         t = self.attraction
@@ -454,7 +665,8 @@ class Scenario(_Table):
             }
         )
         veh = self.vehicle
-        if self.swarm.vehicle != "point" or veh.heading_setpoint is not None:
+        ground = any(m in GROUND_VEHICLES for _, m in self.vehicle_models())
+        if ground or veh.heading_setpoint is not None:
             veh = veh.model_copy(
                 update={"heading_setpoint": veh.heading_setpoint or ("literal" if lit else "atan2")}
             )

@@ -10,20 +10,25 @@ import difflib
 from dataclasses import fields
 from typing import Any
 
-from .base import COMMON_COLUMNS, FloatArray, Vehicle, wrap_angle
+from .base import COMMON_COLUMNS, FULL_COLUMNS, FloatArray, Vehicle, union_columns, wrap_angle
 from .point import PointVehicle
 from .rc_truck import RCTruck
+from .uav import UAVehicle
 from .unicycle import UnicycleVehicle
 
 __all__ = [
     "COMMON_COLUMNS",
+    "FULL_COLUMNS",
+    "GROUND_VEHICLES",
     "VEHICLES",
     "FloatArray",
     "PointVehicle",
     "RCTruck",
+    "UAVehicle",
     "UnicycleVehicle",
     "Vehicle",
     "make_vehicle",
+    "union_columns",
     "vehicle_parameters",
     "wrap_angle",
 ]
@@ -33,7 +38,10 @@ VEHICLES: dict[str, type] = {
     "point": PointVehicle,
     "unicycle": UnicycleVehicle,
     "rc_truck": RCTruck,
+    "uav": UAVehicle,
 }
+#: Models that move in the plane only (``dim = 2``).
+GROUND_VEHICLES = ("unicycle", "rc_truck")
 
 
 def vehicle_parameters(name: str) -> tuple[str, ...]:
@@ -50,7 +58,8 @@ def _vehicle_class(name: str) -> type:
 
 
 def make_vehicle(name: str, /, **params: Any) -> Vehicle:
-    """Build vehicle ``name`` ("point", "unicycle" or "rc_truck") from keyword parameters.
+    """Build vehicle ``name`` ("point", "unicycle", "rc_truck" or "uav") from keyword
+    parameters.
 
     Raises
     ------

@@ -1,69 +1,73 @@
 """Holonomic point vehicle.
 
-Barnes et al., Sec. IV: the raw field vector (v_x, v_y) becomes a speed set point
-v_sp = κ·|v| limited to 20 ft/s (eq. 24) and a heading set point ψ_sp = tan⁻¹(v_y / v_x)
-(eq. 25). The point vehicle needs no heading loop: it moves with the scaled field vector
-itself, so its path is the integral curve of the field (what Sec. III's plots show).
+Barnes et al., Sec. IV: the raw field vector v becomes a speed set point v_sp = κ·|v| limited to
+20 ft/s (eq. 24). The point vehicle needs no heading loop: it moves with the scaled field
+vector itself, v_sp·v/|v|, so its path is the integral curve of the field (what Sec. III's
+plots show). In 3D it moves along the 3D field vector.
 """
 
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .base import COMMON_COLUMNS, HEADING, SPEED, FloatArray, X, Y, wrap_angle
-from .setpoints import (
-    check_positive,
+from swarmfield._jit import driver, scalar, table
+from swarmfield.vehicles.base import (
+    COMMON_COLUMNS,
+    POINT,
+    VEHICLE_DTYPE,
+    FloatArray,
+    blank_record,
     check_state,
-    command_direction,
+    column_map,
     rest_state,
-    speed_setpoint,
+    state_columns,
+    step_rows,
+    wrap,
 )
+from swarmfield.vehicles.setpoints import check_positive, speed_setpoint_eq24, unit_command
 
 
-def point_velocity(command: FloatArray, kappa: float, max_speed: float) -> FloatArray:
-    """Velocity (N, 2) ft/s: κ·command with its magnitude clipped to ``max_speed`` (eq. 24)."""
-    unit, has = command_direction(command)
-    v_sp = speed_setpoint(command, kappa, max_speed)
-    return np.where(has[:, None], v_sp[:, None] * unit, kappa * command)
+@scalar
+def point_step_row(row, cx, cy, cz, V):
+    """One robot's new full row: v = v_sp·c/|c| (eq. 24; κ·c where c has no direction),
+    x ← x + dt·v; heading = the direction of v in the x–y plane (kept when there is none),
+    speed = |v|."""
+    x, y, z, psi = row[0], row[1], row[2], row[3]
+    dt = V.dt
+    ux, uy, uz, has = unit_command(cx, cy, cz)
+    if has:
+        v_sp = speed_setpoint_eq24(cx, cy, cz, V.kappa, V.max_speed)
+        vx = v_sp * ux
+        vy = v_sp * uy
+        vz = v_sp * uz
+    else:
+        vx = V.kappa * cx
+        vy = V.kappa * cy
+        vz = V.kappa * cz
+    if has and (vx != 0.0 or vy != 0.0):
+        psi = math.atan2(vy, vx)
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    return (
+        x + dt * vx, y + dt * vy, z + dt * vz, wrap(psi), speed,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    )  # fmt: skip
 
 
-def point_step(
-    state: FloatArray, command: FloatArray, dt: float, params: PointVehicle
-) -> FloatArray:
-    """Advance holonomic points by ``dt`` s: x ← x + dt·v, exact for a held command.
+_here = sys.modules[__name__]
 
-    Parameters
-    ----------
-    state : (N, 4) float
-        Columns x, y (ft), heading (rad), speed (ft/s).
-    command : (N, 2) float
-        Raw field vector, dimensionless.
-    dt : float
-        Step (s).
-    params : PointVehicle
 
-    Returns
-    -------
-    (N, 4) float
-        New state; heading is the direction of the velocity, kept where the command has no
-        direction; speed = |v|.
-    """
-    check_state(state, command, len(params.columns), dt)
-    v = point_velocity(command, params.kappa, params.max_speed)
-    _, has = command_direction(command)
-    out = np.empty_like(state, dtype=np.float64)
-    out[:, X] = state[:, X] + dt * v[:, 0]
-    out[:, Y] = state[:, Y] + dt * v[:, 1]
-    out[:, HEADING] = wrap_angle(np.where(has, np.arctan2(v[:, 1], v[:, 0]), state[:, HEADING]))
-    out[:, SPEED] = np.hypot(v[:, 0], v[:, 1])
-    return out
+@driver
+def _point_rows(x, command, Vt, cmap, out):
+    step_rows(_here.point_step_row, x, command, Vt[0], cmap, out)
 
 
 @dataclass(frozen=True, slots=True)
 class PointVehicle:
-    """A holonomic point moving with the scaled field vector (no dynamics).
+    """A holonomic point moving with the scaled field vector (no dynamics), 2D or 3D.
 
     Parameters
     ----------
@@ -85,15 +89,39 @@ class PointVehicle:
     def columns(self) -> tuple[str, ...]:
         return COMMON_COLUMNS
 
+    def state_columns(self, dim: int) -> tuple[str, ...]:
+        return state_columns(self.columns, dim)
+
     @property
     def max_dt(self) -> float:
         """No internal dynamics: any step is exact for a held command."""
         return float("inf")
 
     def initial_state(self, positions: FloatArray, headings: FloatArray) -> FloatArray:
-        return rest_state(positions, headings, len(self.columns))
+        dim = np.asarray(positions).shape[-1]
+        return rest_state(positions, headings, self.state_columns(dim))
+
+    def record(self, dt: float, dim: int) -> np.record:
+        return blank_record(POINT, dim, dt, self.kappa, self.max_speed)
 
     def step(self, state: FloatArray, command: FloatArray, dt: float) -> FloatArray:
-        return point_step(
-            np.asarray(state, dtype=np.float64), np.asarray(command, dtype=np.float64), dt, self
-        )
+        return point_step(state, command, dt, self)
+
+
+def point_step(
+    state: FloatArray, command: FloatArray, dt: float, params: PointVehicle
+) -> FloatArray:
+    """Advance holonomic points by ``dt`` s (exact for a held command).
+
+    ``state`` (N, 4) 2D or (N, 5) 3D: x, y[, z] (ft), heading (rad), speed (ft/s);
+    ``command`` (N, d) the raw field vector. Returns the new state.
+    """
+    s = np.ascontiguousarray(state, dtype=np.float64)
+    c = np.ascontiguousarray(command, dtype=np.float64)
+    cols = params.state_columns(c.shape[1] if c.ndim == 2 else 2)
+    check_state(s, c, len(cols), dt)
+    out = np.empty_like(s)
+    _point_rows(
+        s, c, table(VEHICLE_DTYPE, [params.record(float(dt), c.shape[1])]), column_map(cols), out
+    )
+    return out

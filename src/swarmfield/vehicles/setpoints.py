@@ -1,23 +1,29 @@
-"""Set points and checks shared by every vehicle model, eq. (24), (25), (27).
+"""Set points shared by every vehicle model, eq. (24), (25), (27), and parameter checks.
 
-The raw field vector (v_x, v_y) becomes a speed set point v_sp = κ·|v| limited to 20 ft/s
-(eq. 24) and a heading set point ψ_sp = tan⁻¹(v_y / v_x) (eq. 25, four-quadrant by default);
-the heading error is wrapped to (−π, π] (eq. 27).
+The raw field vector v = (v_x, v_y[, v_z]) becomes a speed set point v_sp = κ·|v| limited to
+20 ft/s (eq. 24) and a heading set point ψ_sp = tan⁻¹(v_y / v_x) (eq. 25, four-quadrant by
+default); the heading error is wrapped to (−π, π] (eq. 27). The ``*_eq*`` functions are the
+equations for one robot; the array functions below are drivers over them.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
 
-from .base import HEADING, FloatArray, X, Y, wrap_angle
+from swarmfield._jit import driver, scalar
+from swarmfield.vehicles.base import PI, FloatArray, wrap
 
 #: Below this field magnitude (dimensionless) the command has no direction: keep the heading.
 DIRECTION_EPS = 1e-12
 
 HeadingSetpoint = Literal["atan2", "literal"]
 HEADING_SETPOINTS: tuple[str, ...] = ("atan2", "literal")
+
+
+# -- parameter checks ---------------------------------------------------------------------------
 
 
 def check_param(owner: str, name: str, value: object, allowed: str, ok: bool) -> None:
@@ -36,102 +42,137 @@ def check_positive(owner: str, name: str, value: object) -> None:
     check_param(owner, name, value, "a finite number > 0", is_real(value) and value > 0)
 
 
-def check_state(state: FloatArray, command: FloatArray, n_columns: int, dt: float) -> None:
-    """Validate the shapes of ``state`` (N, k) and ``command`` (N, 2) and the step ``dt`` > 0."""
-    if state.ndim != 2 or state.shape[1] != n_columns:
-        raise ValueError(f"state: expected shape (N, {n_columns}), got {state.shape}")
-    if command.shape != (state.shape[0], 2):
-        raise ValueError(f"command: expected shape ({state.shape[0]}, 2), got {command.shape}")
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt: must be a finite number > 0; got {dt!r}")
+# -- the equations ------------------------------------------------------------------------------
 
 
-def command_norm(command: FloatArray, cap: float) -> FloatArray:
-    """``min(|command|, cap)`` (N,) without overflow for any finite command (N, 2).
+@scalar
+def clip(a, lo, hi):
+    """numpy.clip for one value (NaN propagates)."""
+    return min(max(a, lo), hi) if a == a else a
 
-    Clipping each component to ±cap first changes the norm only where it already exceeds cap.
+
+@scalar
+def command_norm(cx, cy, cz, cap):
+    """min(|c|, cap) without overflow for any finite command c.
+
+    With the components clipped to ±cap first (which changes the norm only where it already
+    exceeds cap), cap ≤ 1e150 keeps the plain sqrt(x² + y² + z²) from overflowing.
     """
-    c = np.clip(command, -cap, cap)
-    return np.minimum(np.hypot(c[:, 0], c[:, 1]), cap)
+    x = clip(cx, -cap, cap)
+    y = clip(cy, -cap, cap)
+    z = clip(cz, -cap, cap)
+    if cap <= 1e150:
+        n = math.sqrt(x * x + y * y + z * z)
+    else:
+        m = max(abs(x), abs(y), abs(z))
+        n = 0.0 if m == 0.0 else m * math.sqrt((x / m) ** 2 + (y / m) ** 2 + (z / m) ** 2)
+    return min(n, cap)
 
 
-def command_direction(command: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Unit vector of each command (N, 2) and whether it has a direction (N,) bool.
+@scalar
+def has_direction(cx, cy, cz):
+    """Whether the command has a direction: |c| ≥ DIRECTION_EPS."""
+    return command_norm(cx, cy, cz, 1.0) >= DIRECTION_EPS
 
-    A command with ``|command| < DIRECTION_EPS`` has no direction; its unit vector is 0.
+
+@scalar
+def speed_setpoint_eq24(cx, cy, cz, kappa, max_speed):
+    """Eq. (24): v_sp = min(κ·|c|, v_max) (ft/s) for the raw field command c; finite for any
+    finite c. κ (ft/s per field unit) and the limit v_max (20 ft/s in the paper)."""
+    return min(kappa * command_norm(cx, cy, cz, max_speed / kappa), max_speed)
+
+
+@scalar
+def heading_setpoint_eq25(cx, cy, psi, has, literal):
+    """Eq. (25): ψ_sp = tan⁻¹(v_y / v_x) (rad), the current heading ψ where there is no
+    direction (``has`` False).
+
+    Four-quadrant (atan2) by default; ``literal`` gives the printed tan⁻¹ in (−π/2, π/2],
+    which for v_x < 0 points opposite to the field (folded from atan2, without dividing).
     """
-    m = np.max(np.abs(command), axis=1)
-    has = command_norm(command, 1.0) >= DIRECTION_EPS
-    scaled = command / np.where(has, m, 1.0)[:, None]  # components in [-1, 1], max is 1
-    n = np.hypot(scaled[:, 0], scaled[:, 1])  # in [1, √2] where has
-    unit = np.where(has[:, None], scaled / np.where(has, n, 1.0)[:, None], 0.0)
-    return unit, has
+    if not has:
+        return psi
+    p = math.atan2(cy, cx)
+    if literal and cx < 0.0:
+        p = p - PI if p > 0.0 else p + PI
+    return p
+
+
+@scalar
+def heading_error_eq27(psi_sp, psi):
+    """Eq. (27): the steering demand ψ_sp − ψ, wrapped to (−π, π] (rad)."""
+    return wrap(psi_sp - psi)
+
+
+@scalar
+def unit_command(cx, cy, cz):
+    """The command's unit vector (0 without a direction), scaled first so it cannot overflow."""
+    if not has_direction(cx, cy, cz):
+        return 0.0, 0.0, 0.0, False
+    m = max(abs(cx), abs(cy), abs(cz))
+    sx = cx / m
+    sy = cy / m
+    sz = cz / m
+    n = math.sqrt(sx * sx + sy * sy + sz * sz)
+    return sx / n, sy / n, sz / n, True
+
+
+# -- array drivers -------------------------------------------------------------------------------
+
+
+def _command(command: object) -> FloatArray:
+    c = np.ascontiguousarray(command, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] not in (2, 3):
+        raise ValueError(f"command: expected shape (N, 2) or (N, 3), got {c.shape}")
+    return c
+
+
+@driver
+def _setpoint_rows(c, heading, kappa, max_speed, literal, out):
+    three = c.shape[1] == 3
+    for i in range(c.shape[0]):
+        cz = c[i, 2] if three else 0.0
+        out[i, 0] = speed_setpoint_eq24(c[i, 0], c[i, 1], cz, kappa, max_speed)
+        has = has_direction(c[i, 0], c[i, 1], cz)
+        psi_sp = heading_setpoint_eq25(c[i, 0], c[i, 1], heading[i], has, literal)
+        out[i, 1] = psi_sp
+        out[i, 2] = heading_error_eq27(psi_sp, heading[i])
+        out[i, 3] = command_norm(c[i, 0], c[i, 1], cz, max_speed / kappa)
+        ux, uy, uz, ok = unit_command(c[i, 0], c[i, 1], cz)
+        out[i, 4] = ux
+        out[i, 5] = uy
+        out[i, 6] = uz
+        out[i, 7] = 1.0 if ok else 0.0
+
+
+def _setpoints(
+    command: object, heading: object = None, kappa: float = 1.0, max_speed: float = 1.0,
+    mode: str = "atan2",
+) -> FloatArray:  # fmt: skip
+    c = _command(command)
+    h = np.zeros(c.shape[0]) if heading is None else np.ascontiguousarray(heading, float)
+    if h.shape != (c.shape[0],):
+        raise ValueError(f"heading: expected shape ({c.shape[0]},), got {h.shape}")
+    if mode not in HEADING_SETPOINTS:
+        raise ValueError(f"mode: must be one of {', '.join(HEADING_SETPOINTS)}; got {mode!r}")
+    out = np.empty((c.shape[0], 8))
+    _setpoint_rows(c, h, float(kappa), float(max_speed), mode == "literal", out)
+    return out
 
 
 def speed_setpoint(command: FloatArray, kappa: float, max_speed: float) -> FloatArray:
-    """Speed set point, eq. (24).
-
-    Parameters
-    ----------
-    command : (N, 2) float
-        Raw field vector (v_x, v_y), dimensionless.
-    kappa : float
-        Scale factor κ (ft/s per field unit).
-    max_speed : float
-        Limit (ft/s); the paper uses 20 ft/s.
-
-    Returns
-    -------
-    (N,) float
-        v_sp = min(κ·|command|, max_speed) in ft/s; finite for any finite command.
-    """
-    return np.minimum(kappa * command_norm(command, max_speed / kappa), max_speed)
+    """Eq. (24) for commands (N, d): v_sp = min(κ·|command|, max_speed) (N,) ft/s."""
+    return _setpoints(command, None, kappa, max_speed)[:, 0].copy()
 
 
 def heading_setpoint(
     command: FloatArray, heading: FloatArray, mode: HeadingSetpoint = "atan2"
 ) -> FloatArray:
-    """Heading set point, eq. (25).
-
-    Parameters
-    ----------
-    command : (N, 2) float
-        Raw field vector (v_x, v_y), dimensionless.
-    heading : (N,) float
-        Current heading ψ (rad), returned where the command has no direction.
-    mode : {"atan2", "literal"}
-        ``"atan2"``: the four-quadrant angle of the command. ``"literal"``: tan⁻¹(v_y/v_x)
-        as printed, in (−π/2, π/2]; for v_x < 0 it points opposite to the field (the
-        printed form loses the quadrant). v_x = 0 gives ±π/2, with no division.
-
-    Returns
-    -------
-    (N,) float
-        ψ_sp (rad).
-    """
-    psi = np.arctan2(command[:, 1], command[:, 0])
-    if mode == "literal":
-        # arctan(v_y / v_x) folded from atan2 without dividing (no overflow, no 0/0).
-        folded = np.where(psi > 0.0, psi - np.pi, psi + np.pi)
-        psi = np.where(command[:, 0] < 0.0, folded, psi)
-    _, has = command_direction(command)
-    return np.where(has, psi, heading)
+    """Eq. (25) for commands (N, d) and headings (N,) rad: ψ_sp (N,) rad ("atan2" or the
+    printed "literal" tan⁻¹); the heading itself where the command has no direction."""
+    return _setpoints(command, heading, mode=mode)[:, 1].copy()
 
 
 def heading_error(command: FloatArray, heading: FloatArray, mode: HeadingSetpoint) -> FloatArray:
-    """wrap(ψ_sp − ψ) in (−π, π] (rad), 0 where the command has no direction (eq. 27)."""
-    return wrap_angle(heading_setpoint(command, heading, mode) - heading)
-
-
-def rest_state(positions: FloatArray, headings: FloatArray, n_columns: int) -> FloatArray:
-    """State block (N, n_columns): x, y, wrapped heading, and zeros in the other columns."""
-    positions = np.asarray(positions, dtype=np.float64)
-    headings = np.asarray(headings, dtype=np.float64)
-    if positions.ndim != 2 or positions.shape[1] != 2:
-        raise ValueError(f"positions: expected shape (N, 2), got {positions.shape}")
-    if headings.shape != (positions.shape[0],):
-        raise ValueError(f"headings: expected shape ({positions.shape[0]},), got {headings.shape}")
-    out = np.zeros((positions.shape[0], n_columns), dtype=np.float64)
-    out[:, X : Y + 1] = positions
-    out[:, HEADING] = wrap_angle(headings)
-    return out
+    """Eq. (27): wrap(ψ_sp − ψ) in (−π, π] (N,) rad, 0 where the command has no direction."""
+    return _setpoints(command, heading, mode=mode)[:, 2].copy()

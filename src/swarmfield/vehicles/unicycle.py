@@ -2,100 +2,125 @@
 
 A model between the holonomic point and the RC truck of Barnes et al., Sec. IV: the set points
 of eq. (24)–(25) are tracked with speed v = v_sp (no lag) and turn rate
-ω = clip(k_ψ·wrap(ψ_sp − ψ), ±ω_max). With (v, ω) held over a step the path is an exact
-circular arc.
+ω = clip(k_ψ·wrap(ψ_sp − ψ), ±ω_max) (eq. 27's heading error). With (v, ω) held over a step
+the path is an exact circular arc (:func:`arc_eq21_23`, the bicycle kinematics at zero steer
+offset). A ground vehicle: 2D only.
 """
 
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .base import COMMON_COLUMNS, HEADING, SPEED, FloatArray, X, Y, wrap_angle
-from .setpoints import (
+from swarmfield._jit import driver, scalar, table
+from swarmfield.vehicles.base import (
+    COMMON_COLUMNS,
+    PI,
+    TWO_PI,
+    UNICYCLE,
+    VEHICLE_DTYPE,
+    FloatArray,
+    blank_record,
+    check_state,
+    column_map,
+    rest_state,
+    step_rows,
+    wrap,
+)
+from swarmfield.vehicles.setpoints import (
     HEADING_SETPOINTS,
     HeadingSetpoint,
     check_param,
     check_positive,
-    check_state,
-    heading_error,
-    rest_state,
-    speed_setpoint,
+    clip,
+    has_direction,
+    heading_error_eq27,
+    heading_setpoint_eq25,
+    speed_setpoint_eq24,
 )
 
-TURN_RATE = 4
+SINC_EPS = 2.220446049250313e-16  # numpy.sinc evaluates sin(y)/y at y = eps where y = 0
+
+
+@scalar
+def arc_eq21_23(psi, distance, dpsi):
+    """Exact displacement (dx, dy) ft along a circular arc: the integral of eq. (21)–(22) with
+    the heading of eq. (23) changing uniformly by ``dpsi`` rad over the ground ``distance`` ft.
+
+    distance·sinc(Δψ/2) along ψ + Δψ/2, sinc(u) = sin(u)/u (a straight line as Δψ → 0),
+    evaluated as numpy.sinc does.
+    """
+    u = PI * (dpsi / TWO_PI)
+    if u == 0.0:
+        u = SINC_EPS
+    chord = distance * (math.sin(u) / u)
+    mid = psi + 0.5 * dpsi
+    return chord * math.cos(mid), chord * math.sin(mid)
+
+
+@scalar
+def turn_rate_r(error, k_heading, max_turn_rate):
+    """ω = clip(k_ψ·e, ±ω_max) (rad/s) for the wrapped heading error e (rad)."""
+    return clip(k_heading * error, -max_turn_rate, max_turn_rate)
+
+
+@scalar
+def unicycle_step_row(row, cx, cy, cz, V):
+    """One robot's new full row: v = v_sp (eq. 24), ω = clip(k_ψ e, ±ω_max) with
+    e = wrap(ψ_sp − ψ) (eq. 25, 27), then the exact arc of length v·dt turning ω·dt."""
+    x, y, psi = row[0], row[1], row[3]
+    dt = V.dt
+    v_sp = speed_setpoint_eq24(cx, cy, 0.0, V.kappa, V.max_speed)
+    has = has_direction(cx, cy, 0.0)
+    e = heading_error_eq27(heading_setpoint_eq25(cx, cy, psi, has, V.literal), psi)
+    omega = turn_rate_r(e, V.k_heading, V.max_turn_rate)
+    dpsi = omega * dt
+    dx, dy = arc_eq21_23(psi, v_sp * dt, dpsi)
+    return (
+        x + dx, y + dy, 0.0, wrap(psi + dpsi), v_sp, omega,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    )  # fmt: skip
+
+
+_here = sys.modules[__name__]
+
+
+@driver
+def _unicycle_rows(x, command, Vt, cmap, out):
+    step_rows(_here.unicycle_step_row, x, command, Vt[0], cmap, out)
+
+
+@driver
+def _arc_rows(psi, distance, dpsi, dx, dy):
+    for i in range(psi.size):
+        dx[i], dy[i] = arc_eq21_23(psi[i], distance[i], dpsi[i])
 
 
 def arc_displacement(
     heading: FloatArray, distance: FloatArray, dpsi: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Exact displacement (dx, dy) ft along a circular arc.
+    """Exact displacement (dx, dy) (N,) ft along circular arcs (:func:`arc_eq21_23`).
 
-    Parameters
-    ----------
-    heading : (N,) float
-        Heading at the start of the arc (rad).
-    distance : (N,) float
-        Signed arc length travelled (ft).
-    dpsi : (N,) float
-        Heading change over the arc (rad).
-
-    Returns
-    -------
-    dx, dy : (N,) float
-        ``distance·sinc(Δψ/2)`` along ψ + Δψ/2, where sinc(u) = sin(u)/u; exact also as
-        Δψ → 0 (a straight line). Note ``np.sinc(x) = sin(πx)/(πx)``.
+    ``heading`` (N,) rad at the start, ``distance`` (N,) signed arc length ft, ``dpsi`` (N,)
+    heading change rad.
     """
-    chord = distance * np.sinc(dpsi / (2.0 * np.pi))
-    mid = heading + 0.5 * dpsi
-    return chord * np.cos(mid), chord * np.sin(mid)
-
-
-def turn_rate(error: FloatArray, k_heading: float, max_turn_rate: float) -> FloatArray:
-    """ω = clip(k_ψ·e, ±ω_max) (rad/s) for heading error e (rad, already wrapped)."""
-    return np.clip(k_heading * error, -max_turn_rate, max_turn_rate)
-
-
-def unicycle_step(
-    state: FloatArray, command: FloatArray, dt: float, params: UnicycleVehicle
-) -> FloatArray:
-    """Advance unicycles by ``dt`` s on the exact arc for held (v, ω).
-
-    Parameters
-    ----------
-    state : (N, 5) float
-        Columns x, y (ft), heading (rad), speed (ft/s), turn_rate (rad/s).
-    command : (N, 2) float
-        Raw field vector, dimensionless; gives v = v_sp (eq. 24) and ψ_sp (eq. 25).
-    dt : float
-        Step (s).
-    params : UnicycleVehicle
-
-    Returns
-    -------
-    (N, 5) float
-        New state; heading wrapped to (−π, π]; turn_rate is the ω used over the step.
-    """
-    check_state(state, command, len(params.columns), dt)
-    psi = state[:, HEADING]
-    v = speed_setpoint(command, params.kappa, params.max_speed)
-    e = heading_error(command, psi, params.heading_setpoint)
-    omega = turn_rate(e, params.k_heading, params.max_turn_rate)
-    dpsi = omega * dt
-    dx, dy = arc_displacement(psi, v * dt, dpsi)
-    out = np.empty_like(state, dtype=np.float64)
-    out[:, X] = state[:, X] + dx
-    out[:, Y] = state[:, Y] + dy
-    out[:, HEADING] = wrap_angle(psi + dpsi)
-    out[:, SPEED] = v
-    out[:, TURN_RATE] = omega
-    return out
+    h, d, p = np.broadcast_arrays(
+        np.asarray(heading, float), np.asarray(distance, float), np.asarray(dpsi, float)
+    )
+    h, d, p = (np.ascontiguousarray(a).reshape(-1) for a in (h, d, p))
+    dx = np.empty(h.size)
+    dy = np.empty(h.size)
+    _arc_rows(h, d, p, dx, dy)
+    shape = np.broadcast(np.asarray(heading), np.asarray(distance), np.asarray(dpsi)).shape
+    return dx.reshape(shape), dy.reshape(shape)
 
 
 @dataclass(frozen=True, slots=True)
 class UnicycleVehicle:
-    """Unicycle with a saturated P heading loop.
+    """Unicycle with a saturated P heading loop (a ground vehicle: 2D).
 
     Parameters
     ----------
@@ -108,7 +133,7 @@ class UnicycleVehicle:
     max_turn_rate : float
         Turn-rate limit ω_max (rad/s).
     heading_setpoint : {"atan2", "literal"}
-        Form of eq. (25); see :func:`swarmfield.vehicles.point.heading_setpoint`.
+        Form of eq. (25); see :func:`swarmfield.vehicles.setpoints.heading_setpoint_eq25`.
     """
 
     kappa: float = 10.0
@@ -133,6 +158,11 @@ class UnicycleVehicle:
     def columns(self) -> tuple[str, ...]:
         return (*COMMON_COLUMNS, "turn_rate")
 
+    def state_columns(self, dim: int) -> tuple[str, ...]:
+        if dim != 2:
+            raise ValueError("vehicle 'unicycle' is a ground vehicle: dim must be 2")
+        return self.columns
+
     @property
     def max_dt(self) -> float:
         """0.5 / k_ψ (0.1 s by default).
@@ -144,9 +174,32 @@ class UnicycleVehicle:
         return 0.5 / self.k_heading
 
     def initial_state(self, positions: FloatArray, headings: FloatArray) -> FloatArray:
-        return rest_state(positions, headings, len(self.columns))
+        return rest_state(positions, headings, self.state_columns(np.asarray(positions).shape[-1]))
+
+    def record(self, dt: float, dim: int) -> np.record:
+        r = blank_record(UNICYCLE, dim, dt, self.kappa, self.max_speed)
+        r.k_heading, r.max_turn_rate = self.k_heading, self.max_turn_rate
+        r.literal = int(self.heading_setpoint == "literal")
+        return r
 
     def step(self, state: FloatArray, command: FloatArray, dt: float) -> FloatArray:
-        return unicycle_step(
-            np.asarray(state, dtype=np.float64), np.asarray(command, dtype=np.float64), dt, self
-        )
+        return unicycle_step(state, command, dt, self)
+
+
+def unicycle_step(
+    state: FloatArray, command: FloatArray, dt: float, params: UnicycleVehicle
+) -> FloatArray:
+    """Advance unicycles by ``dt`` s on the exact arc for held (v, ω).
+
+    ``state`` (N, 5): x, y (ft), heading (rad), speed (ft/s), turn_rate (rad/s); ``command``
+    (N, 2) the raw field vector. Returns the new state (heading wrapped to (−π, π]; turn_rate
+    the ω used over the step).
+    """
+    s = np.ascontiguousarray(state, dtype=np.float64)
+    c = np.ascontiguousarray(command, dtype=np.float64)
+    check_state(s, c, len(params.columns), dt)
+    out = np.empty_like(s)
+    _unicycle_rows(
+        s, c, table(VEHICLE_DTYPE, [params.record(float(dt), 2)]), column_map(params.columns), out
+    )
+    return out

@@ -1,0 +1,149 @@
+"""How swarmfield compiles its physics with numba, in one place.
+
+- :func:`scalar` compiles a per-robot or per-pair function of the paper (eq. 1–27). It is
+  compiled into whatever calls it; it is never an entry point of its own.
+- :func:`inline` is :func:`scalar` inlined at numba's IR level (per-robot functions that
+  take arrays: no reference counting per call).
+- :func:`driver` compiles an entry point called from Python (an array driver or the fused
+  step), cached on disk (``cache=True``) and releasing the GIL (``nogil=True``).
+
+numba keys a cached entry point on its own source file only: editing a scalar function in
+another file would otherwise load stale machine code. :class:`PackageLocator` (installed on
+import, before any entry point is decorated) adds to each cache stamp a hash of every source
+file of the compiled packages (:data:`COMPILED_PACKAGES`), so any edit there recompiles.
+
+With ``NUMBA_DISABLE_JIT=1`` everything runs as plain Python (slow, but traced by coverage).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+import numba
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent
+#: Packages (and modules) whose source is compiled into the entry points.
+COMPILED_PACKAGES = ("fields", "vehicles", "neighbors", "compiled", "_jit.py")
+
+#: ``NUMBA_DISABLE_JIT=1``: every function below is plain Python.
+DISABLED = bool(numba.config.DISABLE_JIT)
+
+
+@lru_cache(maxsize=1)
+def package_stamp() -> str:
+    """sha256 of every source file compiled into the entry points (cached per process)."""
+    h = hashlib.sha256()
+    for name in COMPILED_PACKAGES:
+        p = ROOT / name
+        files = sorted(p.rglob("*.py")) if p.is_dir() else [p]
+        for f in files:
+            h.update(str(f.relative_to(ROOT)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _install_locator() -> None:
+    """Put :class:`PackageLocator` first among numba's cache locators (idempotent)."""
+    try:
+        from numba.core import caching
+    except ImportError:  # pragma: no cover - numba without the caching module
+        return
+
+    class PackageLocator(caching._CacheLocator):
+        """numba's own locator for a swarmfield file, with :func:`package_stamp` added."""
+
+        def __init__(self, inner: caching._CacheLocator) -> None:
+            self._inner = inner
+            self._py_file = getattr(inner, "_py_file", "")
+
+        def ensure_cache_path(self) -> None:
+            self._inner.ensure_cache_path()
+
+        def get_cache_path(self) -> str:
+            return self._inner.get_cache_path()
+
+        def get_source_stamp(self):
+            return (self._inner.get_source_stamp(), package_stamp())
+
+        def get_disambiguator(self) -> str:
+            return self._inner.get_disambiguator()
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            try:
+                inside = Path(py_file).resolve().is_relative_to(ROOT)
+            except (OSError, ValueError):
+                return None
+            if not inside:
+                return None
+            for base in (
+                caching.UserProvidedCacheLocator,
+                caching.InTreeCacheLocator,
+                caching.UserWideCacheLocator,
+            ):
+                inner = base.from_function(py_func, py_file)
+                if inner is not None:
+                    return cls(inner)
+            return None
+
+    classes = caching.CacheImpl._locator_classes
+    if not any(getattr(c, "__name__", "") == "PackageLocator" for c in classes):
+        classes.insert(0, PackageLocator)
+
+
+_install_locator()
+
+
+def scalar(fn):
+    """Compile a per-robot or per-pair function (compiled into its callers, not cached)."""
+    return numba.njit(fn, fastmath=False, cache=False, nogil=True)
+
+
+def inline(fn):
+    """:func:`scalar` inlined into its callers at numba's IR level.
+
+    For per-robot functions that take arrays: a compiled call with array arguments updates
+    their reference counts (atomic operations costing more than the arithmetic); inlined, the
+    counts are pruned away.
+    """
+    return numba.njit(fn, fastmath=False, cache=False, nogil=True, inline="always")
+
+
+def driver(fn):
+    """Compile an entry point called from Python: cached on disk, GIL released."""
+    return numba.njit(fn, fastmath=False, cache=True, nogil=True)
+
+
+def table(dtype, records=()) -> np.ndarray:
+    """A structured array of ``dtype`` holding ``records`` (np.record values), as the
+    compiled code reads it: a plain ndarray (a recarray costs ~4 µs more per call to
+    dispatch), or a recarray when the JIT is off (so that ``rec.field`` works in Python)."""
+    t = np.zeros(len(records), dtype=dtype)
+    for k, r in enumerate(records):
+        t[k] = r
+    return t.view(np.recarray) if DISABLED else t
+
+
+def record(dtype) -> np.record:
+    """An empty record of ``dtype`` whose fields can be set by attribute (builders use it)."""
+    return np.zeros(1, dtype=dtype).view(np.recarray)[0]
+
+
+def threads() -> int:
+    """Threads the threaded drivers may use (numba's setting, NUMBA_NUM_THREADS)."""
+    return int(numba.get_num_threads())
+
+
+__all__ = [
+    "DISABLED",
+    "driver",
+    "inline",
+    "package_stamp",
+    "record",
+    "scalar",
+    "table",
+    "threads",
+]

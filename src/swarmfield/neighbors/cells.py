@@ -1,0 +1,437 @@
+"""The cell list: every robot–robot pair within a cut-off, in O(N), generic over the pair term.
+
+The loops here know nothing of the physics. They are handed a pair *evaluator* (HOOMD-blue's
+word), a compiled function ``term(dx, dy, dz, r2, id_a, id_b, P) -> (tx, ty, tz)`` giving the
+term on robot a from robot b at offset Δ = p_a − p_b with ρ² = r2, and ``P``, the parameter
+record of a's class (``table[class]``, with at least ``rc2``, the squared cut-off, and
+``antisym``, nonzero when the term on b is exactly minus the term on a, for b of the same
+``cls``). The evaluator of the
+avoidance field, eq. (9)–(11), is :func:`swarmfield.fields.avoidance.avoidance_pair_eq11`.
+
+1. :func:`build`: bin the live robots into cubic cells of side h ≥ max r_c over their bounding
+   box (h = r_c·(1 + μ), μ = 16ε·(extent/r_c + 1), so that rounding of the cell coordinates
+   never puts two robots within r_c more than one cell apart), numbered densely (x fastest)
+   when the box holds at most 4m + 64 cells, else hashed into 2^k ≥ 2m buckets. A stable
+   counting sort, then ascending row within a bucket: the *canonical order* depends on the
+   positions and rows alone. 2D is the z = 0 layer of the same grid.
+2. :func:`dense_layers`: each pair once over the half shell (rest of the own cell, the cell to
+   the right, the three cells of the next row and, in 3D, the nine of the next plane); for two
+   robots of the same antisymmetric parameter record the term is added to one and subtracted from
+   the other, else each gets its own. A layer (row in 2D, plane in 3D) writes only to itself and
+   the next one, so the even layers may run on threads, then the odd ones.
+   :func:`hashed_chunks`: each robot sums its own 3^d buckets (each pair twice), any robots on
+   any thread. An infinite cut-off puts every robot in one cell: every pair is visited (exact
+   sums, and terms that are not radial).
+
+Every robot receives its terms in an order fixed by the positions and rows alone, so results
+are bitwise the same for any number of threads or split of the work. Memory is O(m).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from swarmfield._jit import inline, scalar
+
+CMAX = 1 << 40  # cell coordinates are clamped here (clamping keeps neighbours neighbours)
+CHUNK = 256  # robots per work item (hashed layout)
+BUFFER = 128  # candidates screened per batch
+MAX_COORD = 1e150  # ft; larger coordinates would overflow ρ²
+_EPS = float(np.finfo(np.float64).eps)
+#: Columns of the accumulator: the sum (x, y, z) and the least ρ² within the cut-off.
+ACC_COLUMNS = 4
+
+
+class Workspace(NamedTuple):
+    """Arrays of one cell list over m robots, allocated once per call and reused every step."""
+
+    cells: np.ndarray  # (m, 3) int64 cell coordinates, internal order
+    key: np.ndarray  # (m,) bucket of each robot, internal order
+    order: np.ndarray  # (m,) canonical index → internal index
+    sp: np.ndarray  # (m, 3) positions, canonical order
+    sid: np.ndarray  # (m,) rows, canonical order
+    stab: np.ndarray  # (m,) rows of the parameter table, canonical order
+    starts: np.ndarray  # (4m + 66,) bucket starts
+    acc: np.ndarray  # (m, ACC_COLUMNS) sums and least ρ², canonical order
+
+
+@scalar
+def workspace(m):
+    """A :class:`Workspace` for ``m`` robots."""
+    return Workspace(
+        np.empty((m, 3), dtype=np.int64),
+        np.empty(m, dtype=np.int64),
+        np.empty(m, dtype=np.int64),
+        np.empty((m, 3)),
+        np.empty(m, dtype=np.int64),
+        np.empty(m, dtype=np.int64),
+        np.empty(4 * m + 66, dtype=np.int64),
+        np.empty((m, ACC_COLUMNS)),
+    )
+
+
+@scalar
+def _hash(cx, cy, cz, mask):
+    h = cx * 2654435761 ^ cy * 2246822519 ^ cz * 3266489917
+    h ^= h >> 29
+    h *= 374761393
+    h ^= h >> 32
+    return h & mask
+
+
+@scalar
+def _cell(q):
+    return CMAX if q >= CMAX else np.int64(math.floor(q))
+
+
+@scalar
+def build(X, dim, ids, tab, rc, ws):
+    """Bin the live robots into cells and sort them into the canonical order (bucket, row).
+
+    ``X`` (m, ≥ dim) holds the live robots' positions in its first ``dim`` columns in the
+    caller's internal order, ``ids`` (m,) their rows, ``tab`` (m,) the row of each one's
+    parameter record in the table; ``rc`` is the largest cut-off (ft). Fills the workspace
+    (canonical order) and clears the accumulator to (0, 0, 0, inf). The canonical order never
+    depends on the internal order (the callers keep it close to the last canonical order, so
+    the sort moves memory almost sequentially). Returns (ok, dense, nx, ny, nz, mask); ok is
+    False when a live position is not finite or exceeds MAX_COORD.
+    """
+    m = ids.size
+    cells, key, order, sp, sid, stab, starts, acc = ws
+    three = dim == 3
+    ok = True
+    lo0 = lo1 = lo2 = math.inf
+    hi0 = hi1 = hi2 = -math.inf
+    for t in range(m):
+        px = X[t, 0]
+        py = X[t, 1]
+        pz = X[t, 2] if three else 0.0
+        ok &= abs(px) <= MAX_COORD  # False for NaN and ±inf
+        ok &= abs(py) <= MAX_COORD
+        ok &= abs(pz) <= MAX_COORD
+        lo0 = min(lo0, px)
+        lo1 = min(lo1, py)
+        lo2 = min(lo2, pz)
+        hi0 = max(hi0, px)
+        hi1 = max(hi1, py)
+        hi2 = max(hi2, pz)
+        acc[t, 0] = 0.0
+        acc[t, 1] = 0.0
+        acc[t, 2] = 0.0
+        acc[t, 3] = math.inf
+    if not ok or m == 0:
+        return ok, True, 1, 1, 1, 0
+    extent = max(hi0 - lo0, hi1 - lo1, hi2 - lo2)
+    h = rc * (1.0 + 16.0 * _EPS * (extent / rc + 1.0))
+    nx = 1
+    ny = 1
+    nz = 1
+    for t in range(m):
+        c = _cell((X[t, 0] - lo0) / h)
+        cells[t, 0] = c
+        nx = max(nx, c + 1)
+        c = _cell((X[t, 1] - lo1) / h)
+        cells[t, 1] = c
+        ny = max(ny, c + 1)
+        c = _cell(((X[t, 2] if three else 0.0) - lo2) / h)
+        cells[t, 2] = c
+        nz = max(nz, c + 1)
+    dense = float(nx) * float(ny) * float(nz) <= 4.0 * m + 64.0
+    if dense:
+        nb = nx * ny * nz
+        mask = 0
+        for t in range(m):
+            key[t] = cells[t, 0] + nx * (cells[t, 1] + ny * cells[t, 2])
+    else:
+        nb = 1
+        while nb < 2 * m:
+            nb *= 2
+        mask = nb - 1
+        for t in range(m):
+            key[t] = _hash(cells[t, 0], cells[t, 1], cells[t, 2], mask)
+    for b in range(nb + 1):
+        starts[b] = 0
+    for t in range(m):
+        starts[key[t] + 1] += 1
+    for b in range(nb):
+        starts[b + 1] += starts[b]
+    for t in range(m):  # counting sort, stable in the internal order
+        b = key[t]
+        order[starts[b]] = t
+        starts[b] += 1
+    for b in range(nb, 0, -1):  # starts[b] now holds the end of bucket b: shift back
+        starts[b] = starts[b - 1]
+    starts[0] = 0
+    for b in range(nb):  # within a bucket: ascending row (insertion sort; buckets are small
+        lo = starts[b]  # and already sorted unless a robot changed cells)
+        for u in range(lo + 1, starts[b + 1]):
+            v = order[u]
+            row = ids[v]
+            w = u - 1
+            while w >= lo and ids[order[w]] > row:
+                order[w + 1] = order[w]
+                w -= 1
+            order[w + 1] = v
+    for u in range(m):
+        t = order[u]
+        sp[u, 0] = X[t, 0]
+        sp[u, 1] = X[t, 1]
+        sp[u, 2] = X[t, 2] if three else 0.0
+        sid[u] = ids[t]
+        stab[u] = tab[t]
+    return ok, dense, nx, ny, nz, mask
+
+
+@inline
+def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
+    """The pair (a, s) of robots with different parameter records: each gets its own term
+    (a's in the return value, s's added to acc)."""
+    dx = sp[a, 0] - sp[s, 0]
+    dy = sp[a, 1] - sp[s, 1]
+    dz = sp[a, 2] - sp[s, 2]
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    mine = r2 <= pa.rc2
+    if mine:
+        tx, ty, tz = term(dx, dy, dz, r2, sid[a], sid[s], pa)
+    if r2 <= pb.rc2:
+        ux, uy, uz = term(-dx, -dy, -dz, r2, sid[s], sid[a], pb)
+        acc[s, 0] += ux
+        acc[s, 1] += uy
+        acc[s, 2] += uz
+        acc[s, 3] = min(acc[s, 3], r2)
+    return tx, ty, tz, mine
+
+
+@scalar
+def dense_layer(term, table, w, three, nx, ny, nz, rc2, ws):
+    """All pairs of the dense layout whose first robot lies in layer w (row, or plane in 3D)."""
+    _, _, _, sp, sid, stab, starts, acc = ws
+    cand = np.empty(BUFFER, dtype=np.int64)
+    cand_r2 = np.empty(BUFFER)
+    r_lo = np.empty(6, dtype=np.int64)
+    r_hi = np.empty(6, dtype=np.int64)
+    if three:
+        c0 = w * nx * ny
+        c1 = c0 + nx * ny
+    else:
+        c0 = w * nx
+        c1 = c0 + nx
+    for c in range(c0, c1):
+        a0 = starts[c]
+        a1 = starts[c + 1]
+        if a0 == a1:
+            continue
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        # range 0: the rest of the own cell and the cell to the right (contiguous in the sort)
+        hi0 = starts[c + 2] if cx + 1 < nx else a1
+        xa = max(cx - 1, 0)
+        xb = min(cx + 1, nx - 1) + 1
+        nr = 1
+        if cy + 1 < ny:  # cells (cx−1 … cx+1, cy+1, cz)
+            row = nx * ((cy + 1) + ny * cz)
+            r_lo[nr] = starts[row + xa]
+            r_hi[nr] = starts[row + xb]
+            nr += 1
+        if three and cz + 1 < nz:  # cells (cx−1 … cx+1, cy−1 … cy+1, cz+1)
+            for yy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+                row = nx * (yy + ny * (cz + 1))
+                r_lo[nr] = starts[row + xa]
+                r_hi[nr] = starts[row + xb]
+                nr += 1
+        for a in range(a0, a1):
+            r_lo[0] = a + 1
+            r_hi[0] = hi0
+            xi = sp[a, 0]
+            yi = sp[a, 1]
+            zi = sp[a, 2]
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            ba = acc[a, 3]
+            ta = stab[a]
+            pa = table[ta]
+            anti = pa.antisym != 0
+            for r in range(nr):
+                s0 = r_lo[r]
+                while s0 < r_hi[r]:
+                    s1 = min(r_hi[r], s0 + BUFFER)
+                    cnt = 0
+                    if three:
+                        for s in range(s0, s1):  # branch-free screening
+                            dx = xi - sp[s, 0]
+                            dy = yi - sp[s, 1]
+                            dz = zi - sp[s, 2]
+                            r2 = dx * dx + dy * dy + dz * dz
+                            cand[cnt] = s
+                            cand_r2[cnt] = r2
+                            cnt += r2 <= rc2
+                    else:
+                        for s in range(s0, s1):
+                            dx = xi - sp[s, 0]
+                            dy = yi - sp[s, 1]
+                            r2 = dx * dx + dy * dy
+                            cand[cnt] = s
+                            cand_r2[cnt] = r2
+                            cnt += r2 <= rc2
+                    for q in range(cnt):
+                        s = cand[q]
+                        r2 = cand_r2[q]
+                        if stab[s] == ta and anti:  # one term, added to a, subtracted from s
+                            if r2 <= pa.rc2:
+                                tx, ty, tz = term(
+                                    xi - sp[s, 0], yi - sp[s, 1], zi - sp[s, 2], r2, sid[a],
+                                    sid[s], pa,
+                                )  # fmt: skip
+                                ax += tx
+                                ay += ty
+                                az += tz
+                                acc[s, 0] -= tx
+                                acc[s, 1] -= ty
+                                acc[s, 2] -= tz
+                                ba = min(ba, r2)
+                                acc[s, 3] = min(acc[s, 3], r2)
+                        else:
+                            tx, ty, tz, mine = _other(
+                                term, table, pa, table[stab[s]], a, s, r2, sp, sid, acc
+                            )
+                            if mine:
+                                ax += tx
+                                ay += ty
+                                az += tz
+                                ba = min(ba, r2)
+                    s0 = s1
+            acc[a, 0] += ax
+            acc[a, 1] += ay
+            acc[a, 2] += az
+            acc[a, 3] = ba
+
+
+@scalar
+def dense_layers(term, table, phase, t0, t1, three, nx, ny, nz, rc2, ws):
+    """Layers 2t + phase, t0 ≤ t < t1, of the dense layout (one work item); items of one
+    phase write disjoint rows, so they may run on threads in any order."""
+    for t in range(t0, t1):
+        dense_layer(term, table, 2 * t + phase, three, nx, ny, nz, rc2, ws)
+
+
+@scalar
+def hashed_chunks(term, table, c0, c1, three, mask, rc2, ws):
+    """Chunks c0 ≤ c < c1 of CHUNK sorted robots of the hashed layout, each robot summed over
+    the buckets of its 3^d neighbour cells (one work item; any split, any thread)."""
+    cells, _, order, sp, sid, stab, starts, acc = ws
+    zr = 1 if three else 0
+    r_lo = np.empty(27, dtype=np.int64)
+    r_hi = np.empty(27, dtype=np.int64)
+    cand = np.empty(BUFFER, dtype=np.int64)
+    cand_r2 = np.empty(BUFFER)
+    m = sp.shape[0]
+    for t in range(c0 * CHUNK, min(m, c1 * CHUNK)):
+        nr = 0
+        cx = cells[order[t], 0]
+        cy = cells[order[t], 1]
+        cz = cells[order[t], 2]
+        for oz in range(-zr, zr + 1):
+            for oy in range(-1, 2):
+                for ox in range(-1, 2):
+                    b = _hash(cx + ox, cy + oy, cz + oz, mask)
+                    dup = starts[b] == starts[b + 1]  # empty
+                    for u in range(nr):  # non-empty buckets have distinct starts
+                        dup |= r_lo[u] == starts[b]
+                    if not dup:  # a bucket shared by two neighbour cells is visited once
+                        r_lo[nr] = starts[b]
+                        r_hi[nr] = starts[b + 1]
+                        nr += 1
+        pt = table[stab[t]]
+        xi = sp[t, 0]
+        yi = sp[t, 1]
+        zi = sp[t, 2]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        bt = math.inf
+        for r in range(nr):
+            s0 = r_lo[r]
+            while s0 < r_hi[r]:
+                s1 = min(r_hi[r], s0 + BUFFER)
+                cnt = 0
+                for s in range(s0, s1):  # branch-free screening
+                    dx = xi - sp[s, 0]
+                    dy = yi - sp[s, 1]
+                    dz = zi - sp[s, 2]
+                    r2 = dx * dx + dy * dy + dz * dz
+                    cand[cnt] = s
+                    cand_r2[cnt] = r2
+                    cnt += (r2 <= pt.rc2) & (s != t)
+                for q in range(cnt):
+                    s = cand[q]
+                    r2 = cand_r2[q]
+                    tx, ty, tz = term(
+                        xi - sp[s, 0], yi - sp[s, 1], zi - sp[s, 2], r2, sid[t], sid[s], pt
+                    )
+                    ax += tx
+                    ay += ty
+                    az += tz
+                    bt = min(bt, r2)
+                s0 = s1
+        acc[t, 0] = ax
+        acc[t, 1] = ay
+        acc[t, 2] = az
+        acc[t, 3] = bt
+    return 0
+
+
+@scalar
+def load_unsorted(X, dim, ids, tab, ws):
+    """Copy the robots in the caller's order (order = identity) and clear the accumulator, for
+    a step without pairs. Returns ok (positions finite and within MAX_COORD)."""
+    _, _, order, sp, sid, stab, _, acc = ws
+    three = dim == 3
+    ok = True
+    for t in range(ids.size):
+        sp[t, 0] = X[t, 0]
+        sp[t, 1] = X[t, 1]
+        sp[t, 2] = X[t, 2] if three else 0.0
+        for k in range(3):
+            ok &= abs(sp[t, k]) <= MAX_COORD
+        sid[t] = ids[t]
+        stab[t] = tab[t]
+        order[t] = t
+        acc[t, 0] = 0.0
+        acc[t, 1] = 0.0
+        acc[t, 2] = 0.0
+        acc[t, 3] = math.inf
+    return ok
+
+
+@scalar
+def sweep(term, table, dense, three, nx, ny, nz, mask, rc2, ws):
+    """Every pair term into the accumulator on one thread (after :func:`build`): dense phase 0
+    then phase 1, as the threaded drivers run them, or all hashed chunks."""
+    m = ws.sp.shape[0]
+    if dense:
+        layers = nz if three else ny
+        for phase in range(2):
+            dense_layers(term, table, phase, 0, (layers - phase + 1) // 2, three, nx, ny, nz,
+                         rc2, ws)  # fmt: skip
+    else:
+        hashed_chunks(term, table, 0, (m + CHUNK - 1) // CHUNK, three, mask, rc2, ws)
+    return 0
+
+
+@scalar
+def layer_tasks(layers, phase):
+    """Number of layers of parity ``phase`` (the work of one dense phase)."""
+    return (layers - phase + 1) // 2
+
+
+@scalar
+def chunk_tasks(m):
+    """Number of CHUNK-robot chunks (hashed layout)."""
+    return (m + CHUNK - 1) // CHUNK

@@ -1,0 +1,27 @@
+"""The per-robot vehicle step of the fused step: one model per robot, chosen by its record.
+
+:func:`vehicle_step` sends a robot's full row to its model's step function (``V.kind``); the
+fused step loops over the robots of every group with it, so a mixed swarm is one pass.
+"""
+
+from __future__ import annotations
+
+from swarmfield._jit import scalar
+from swarmfield.vehicles.base import POINT, RC_TRUCK, UNICYCLE
+from swarmfield.vehicles.point import point_step_row
+from swarmfield.vehicles.rc_truck import truck_step_row
+from swarmfield.vehicles.uav import uav_step_row
+from swarmfield.vehicles.unicycle import unicycle_step_row
+
+
+@scalar
+def vehicle_step(row, cx, cy, cz, V):
+    """The new full row of a robot of model ``V.kind`` under the field command c."""
+    kind = V.kind
+    if kind == RC_TRUCK:
+        return truck_step_row(row, cx, cy, cz, V)
+    if kind == POINT:
+        return point_step_row(row, cx, cy, cz, V)
+    if kind == UNICYCLE:
+        return unicycle_step_row(row, cx, cy, cz, V)
+    return uav_step_row(row, cx, cy, cz, V)
