@@ -8,7 +8,10 @@ run_one` sets numba's threads to one in any case.
 
 A task whose worker dies is run again elsewhere; one that has been on
 ``distributed.scheduler.allowed-failures`` + 1 dying workers is given up
-(:class:`distributed.KilledWorker`) and becomes an ``error`` row.
+(:class:`distributed.KilledWorker`) and becomes an ``error`` row. The local scheduler hands a
+worker one task per thread at a time (``worker-saturation`` = 1), so a dying worker counts
+against its own run only; give an existing scheduler the same setting
+(``DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION=1.0 dask scheduler``).
 """
 
 from __future__ import annotations
@@ -81,7 +84,9 @@ def connect(
     n = default_workers() if workers is None else workers
     if n < 1:
         raise ScenarioError(f"--workers {n}: must be >= 1")
-    config: dict[str, Any] = {}
+    # One task per worker thread at a time: a worker that dies takes only its own run with it
+    # (tasks queued on it would count a death too, and could end as KilledWorker themselves).
+    config: dict[str, Any] = {"distributed.scheduler.worker-saturation": 1.0}
     if allowed_failures is not None:
         config["distributed.scheduler.allowed-failures"] = int(allowed_failures)
     with dask.config.set(config):
