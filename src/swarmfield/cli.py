@@ -545,8 +545,10 @@ def view(
 
 
 # Subcommands defined in other modules: one `register(app)` call each (``guard=_guard`` gives
-# them the one-line errors above), e.g.
-#   from swarmfield.sweep.cli import register as register_sweep; register_sweep(app, guard=_guard)
+# them the one-line errors above).
+from swarmfield.sweep.cli import register as register_sweep  # noqa: E402
+
+register_sweep(app, guard=_guard)
 
 
 def main() -> None:

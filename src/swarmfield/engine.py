@@ -23,6 +23,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from swarmfield import compiled
 from swarmfield.fields.attraction import AttractionParams
 from swarmfield.fields.avoidance import AvoidanceParams
 from swarmfield.fields.command import TERMS
@@ -51,6 +52,7 @@ __all__ = [
     "band_perimeter",
     "command",
     "command_terms",
+    "diagnose",
     "explain_nonfinite",
     "nonfinite_report",
     "step",
@@ -236,9 +238,12 @@ def command_terms(
     """
     if model.backend == "numpy":
         return _terms_arrays(model, positions, alive, ref, group)
-    from swarmfield import compiled
+    res, nearest, clearance, dists = compiled.terms(model, positions, alive, ref, group)
+    return res, _diagnostics(nearest, clearance, dists)
 
-    return compiled.terms(model, positions, alive, ref, group)
+
+def _diagnostics(nearest: FloatArray, clearance: FloatArray, dists: FloatArray) -> Diagnostics:
+    return Diagnostics(nearest, clearance, float(dists[0]) if dists.size else np.nan, dists)
 
 
 def _terms_arrays(
@@ -332,9 +337,18 @@ def advance(model: Model, state: SwarmState, n: int) -> tuple[SwarmState, Diagno
         raise ValueError(f"n must be >= 1, got {n}")
     if model.backend == "numpy":
         return _advance_arrays(model, state, int(n))
-    from swarmfield import compiled
+    x, done, nearest, clearance, dists = compiled.advance(model, state, int(n))
+    new = SwarmState(
+        state.step + done, state.ids, state.alive, x, state.next_id, state.group, state.dim
+    )
+    return new, _diagnostics(nearest, clearance, dists)
 
-    return compiled.advance(model, state, int(n))
+
+def diagnose(model: Model, state: SwarmState) -> Diagnostics:
+    """The :class:`Diagnostics` of the command at ``state`` (the step from it is computed by
+    the fused step and not kept), so a run needs no other compiled code."""
+    _, _, nearest, clearance, dists = compiled.advance(model, state, 1)
+    return _diagnostics(nearest, clearance, dists)
 
 
 def _advance_arrays(model: Model, state: SwarmState, n: int) -> tuple[SwarmState, Diagnostics]:

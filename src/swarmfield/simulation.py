@@ -129,13 +129,11 @@ class Simulation:
         s = self.state
         return engine.command(self.model, s.positions, s.alive, self.reference(), s.group)
 
-    def diagnostics(self) -> Diagnostics:
+    def diagnose(self) -> Diagnostics:
         """Nearest-neighbour distances and obstacle clearances (N,) ft of the command at the
         current state, without stepping (cheaper than :meth:`evaluate`)."""
-        from swarmfield import compiled
-
         with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-            return compiled.diagnostics(self.model, self.state)
+            return engine.diagnose(self.model, self.state)
 
     def __repr__(self) -> str:
         s = self.state

@@ -30,7 +30,7 @@ from swarmfield.reference import FixedReference
 #: Live robots from which a step runs on ``numba.get_num_threads()`` threads.
 PARALLEL_MIN = 8192
 
-__all__ = ["PARALLEL_MIN", "advance", "diagnostics", "kernel_args", "terms"]
+__all__ = ["PARALLEL_MIN", "advance", "kernel_args", "terms"]
 
 
 class _Static:
@@ -84,16 +84,15 @@ def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
     return (x, alive, act, group, int(n), ref, tb), distances
 
 
-def advance(model: Any, state: Any, n: int) -> tuple[Any, Any]:
-    """Advance ``state`` by ``n`` ≥ 1 fused steps; see :func:`swarmfield.engine.advance`.
+def advance(model: Any, state: Any, n: int) -> tuple:
+    """``n`` ≥ 1 fused steps of ``model`` from ``state``; see :func:`swarmfield.engine.advance`.
 
-    Returns the new state and the :class:`~swarmfield.engine.Diagnostics` of the command of
-    the last step taken (at the state before it). If a step makes a live robot's state
-    non-finite, the loop stops after that step: the state returned is that non-finite state
-    (``state.step`` tells which step). Raises ValueError when a live position is not finite.
+    Returns (x, done, nearest, clearance, distances): the state block after ``done`` steps
+    (fewer than n when a step made a live robot's state non-finite: the loop stops right
+    after it), each robot's nearest-neighbour distance and obstacle clearance (ft) of the
+    command of the last step taken, and each group's avoidance distance D (ft). Raises
+    ValueError when a live position is not finite.
     """
-    from swarmfield.engine import Diagnostics
-
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
     cols = model.columns
@@ -109,29 +108,16 @@ def advance(model: Any, state: Any, n: int) -> tuple[Any, Any]:
         x, nearest, clearance, done, status = loop.kernel_serial(*args)
     if status == loop.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
-    new = type(state)(
-        int(state.step) + int(done), state.ids, state.alive, x, state.next_id, state.group,
-        state.dim,
-    )  # fmt: skip
-    d0 = float(distances[0]) if distances.size else math.nan
-    return new, Diagnostics(nearest, clearance, d0, distances)
+    return x, int(done), nearest, clearance, distances
 
 
-def diagnostics(model: Any, state: Any) -> Any:
-    """The :class:`~swarmfield.engine.Diagnostics` of the command at ``state`` (what
-    :func:`advance` would return for the step from it), without keeping the step: the
-    fused kernel itself, so a run needs no other compiled code."""
-    return advance(model, state, 1)[1]
+def terms(model: Any, positions: Any, alive: Any, ref: Any, group: Any = None) -> tuple:
+    """Every term of eq. (15)/(16) at ``positions`` (N, d) for the reference ``ref``.
 
-
-def terms(
-    model: Any, positions: Any, alive: Any, ref: Any, group: Any = None
-) -> tuple[dict[str, np.ndarray], Any]:
-    """Every term of eq. (15)/(16) at ``positions`` (N, d) for the reference ``ref``, keyed by
-    :data:`~swarmfield.fields.command.TERMS`, and the diagnostics (live robots exert and feel
-    the robot–robot term; the others feel all the rest)."""
-    from swarmfield.engine import Diagnostics
-
+    Returns (terms, nearest, clearance, distances): a dict of (N, d) arrays keyed by
+    :data:`~swarmfield.fields.command.TERMS` (live robots exert and feel the robot–robot
+    term; the others feel all the rest), the diagnostics (ft) and each group's D (ft).
+    """
     p = np.ascontiguousarray(positions, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != model.dim:
         raise ValueError(f"positions: expected shape (N, {model.dim}), got {p.shape}")
@@ -147,6 +133,5 @@ def terms(
     clear = np.full(n, math.inf)
     if not loop.evaluate(p, a, g, R, tb, out, near, clear):
         raise ValueError(POSITION_ERROR)
-    d0 = float(distances[0]) if distances.size else math.nan
     res = {name: out[j, :, : model.dim].copy() for j, name in enumerate(TERMS)}
-    return res, Diagnostics(near, clear, d0, distances)
+    return res, near, clear, distances
