@@ -7,7 +7,7 @@ robot-step against N (benchmarks/results/cost_per_robot_step.png).
 Each case runs in a fresh process (:mod:`cases`), so that its peak resident memory (VmHWM) is
 its own; the CLI cases time ``swarmfield run`` as a subprocess. The JSON records the machine,
 the load average before and after (the CPUs may be shared: compare ``cpu_s`` with ``wall_s``),
-every case, and the targets of issue 5 with what was reached.
+every case, and the speed and memory targets with what was reached.
 """
 
 from __future__ import annotations
@@ -183,7 +183,7 @@ def _target(target: str, reached: float, met: bool) -> dict:
 
 
 def targets(results: list[dict], cli: dict) -> dict:
-    """Issue 5's targets against what this run reached."""
+    """The speed and memory targets against what this run reached."""
     out: dict = {}
     pc = _pick(results, case="paper_circle")
     if pc and "result" in pc[0]:

@@ -26,7 +26,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent
 #: Packages (and modules) whose source is compiled into the entry points.
-COMPILED_PACKAGES = ("fields", "vehicles", "neighbors", "compiled", "_jit.py")
+COMPILED_PACKAGES = ("fields", "vehicles", "neighbors", "sensing", "compiled", "_jit.py")
 
 #: ``NUMBA_DISABLE_JIT=1``: every function below is plain Python.
 DISABLED = bool(numba.config.DISABLE_JIT)

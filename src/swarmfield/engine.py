@@ -33,6 +33,7 @@ from swarmfield.fields.formation import (
     even_spacing,
 )
 from swarmfield.reference import Reference, ReferenceState
+from swarmfield.sensing import SensingParams
 from swarmfield.vehicles.base import Vehicle, union_columns
 
 FloatArray = NDArray[np.float64]
@@ -96,6 +97,8 @@ class Model:
     #: ``engine.backend``: "numba" / "auto" (the fused step) or "numpy" (the array drivers).
     backend: str = "auto"
     groups: tuple[Group, ...] = ()
+    #: What each robot perceives (:mod:`swarmfield.sensing`); None: everything, exactly.
+    sensing: SensingParams | None = None
 
     def __post_init__(self) -> None:
         if not self.groups:
@@ -193,6 +196,12 @@ class SwarmState:
     next_id: int
     group: IntArray | None = None  # (N,) index into Model.groups (zeros when None)
     dim: int = 2  # the position columns are x[:, :dim]
+    #: With sensing: each robot's estimate (N, 8) of the centre (ft), its velocity (ft/s) and
+    #: the heading (unit vector; :data:`swarmfield.sensing.ESTIMATE_COLUMNS`), and the history
+    #: rings (slots, N, 3) of positions and (slots, N, 8) of estimates (slot = step mod slots).
+    est: FloatArray | None = None
+    history: FloatArray | None = None
+    est_history: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.group is None:
@@ -337,17 +346,19 @@ def advance(model: Model, state: SwarmState, n: int) -> tuple[SwarmState, Diagno
         raise ValueError(f"n must be >= 1, got {n}")
     if model.backend == "numpy":
         return _advance_arrays(model, state, int(n))
-    x, done, nearest, clearance, dists = compiled.advance(model, state, int(n))
+    x, done, nearest, clearance, dists, sensed = compiled.advance(model, state, int(n))
+    est, hist, est_hist = sensed if sensed is not None else (None, None, None)
     new = SwarmState(
-        state.step + done, state.ids, state.alive, x, state.next_id, state.group, state.dim
-    )
+        state.step + done, state.ids, state.alive, x, state.next_id, state.group, state.dim,
+        est, hist, est_hist,
+    )  # fmt: skip
     return new, _diagnostics(nearest, clearance, dists)
 
 
 def diagnose(model: Model, state: SwarmState) -> Diagnostics:
     """The :class:`Diagnostics` of the command at ``state`` (the step from it is computed by
     the fused step and not kept), so a run needs no other compiled code."""
-    _, _, nearest, clearance, dists = compiled.advance(model, state, 1)
+    _, _, nearest, clearance, dists, _ = compiled.advance(model, state, 1)
     return _diagnostics(nearest, clearance, dists)
 
 

@@ -37,7 +37,7 @@ from pydantic import BaseModel, ValidationError
 
 from swarmfield.engine import Model, SwarmState
 from swarmfield.reference import PathReference
-from swarmfield.scenario.build import build_model, placement, rows_for
+from swarmfield.scenario.build import build_model, placement, rows_for, with_sensing
 from swarmfield.scenario.errors import format_error
 from swarmfield.scenario.load import ScenarioError, validate
 from swarmfield.scenario.schema import (
@@ -251,7 +251,9 @@ def apply_event(sim: Simulation, event: Event | Mapping[str, Any]) -> None:
             state = remove_groups(state, sim.model, e.remove_group)
         if e.add is not None:
             rows = addition_state(sim.model, e.add, sim.rng)
+            first = state.n
             state = add_robots(state, rows, addition_group(sim.model, e.add))
+            state = with_sensing(sim.model, state, first)
         if e.scatter is not None:
             state = scatter_robots(state, e.scatter.radius, sim.rng)
         params, model = sim.params, sim.model

@@ -30,13 +30,14 @@ class ReferenceState:
 @dataclass(frozen=True, slots=True)
 class ReferenceTable:
     """The reference at K instants: centres (K, d), headings, their cosines and sines (K,),
-    attractive points (K, d) or None."""
+    attractive points (K, d) or None, and the centre's velocity (K, d) ft/s."""
 
     center: FloatArray
     heading: FloatArray
     cos: FloatArray
     sin: FloatArray
     attract: FloatArray | None
+    velocity: FloatArray | None = None
 
     def row(self, j: int) -> ReferenceState:
         """Instant j as a :class:`ReferenceState` (attract None where it is NaN: none then)."""
@@ -61,7 +62,7 @@ class FixedReference:
         h = np.full(k, float(self.heading))
         a = None if self.attract is None else np.tile(np.asarray(self.attract, float), (k, 1))
         return ReferenceTable(c, h, np.full(k, np.cos(self.heading)),
-                              np.full(k, np.sin(self.heading)), a)  # fmt: skip
+                              np.full(k, np.sin(self.heading)), a, np.zeros_like(c))  # fmt: skip
 
     def at(self, t: float) -> ReferenceState:
         """The reference at time ``t`` s (the same for every t)."""
@@ -138,11 +139,14 @@ class PathReference:
             attract = np.tile(np.asarray(self.attract_fixed, dtype=np.float64), (t.size, 1))
         else:
             attract, _ = self.points(s + self.lead)
-        if self.attract_moving:
-            moving = (t > self.start) & (s < self.length)
-            if not moving.all():
-                attract = np.where(moving[:, None], attract, np.nan)
-        return ReferenceTable(center, h, c, sn, attract)
+        moving = (t > self.start) & (s < self.length)
+        if self.attract_moving and not moving.all():
+            attract = np.where(moving[:, None], attract, np.nan)
+        w, seg, cum, *_ = _geometry(self.waypoints)
+        _, k = self.points(s)
+        unit = seg[k] / (cum[k + 1] - cum[k])[:, None]
+        velocity = np.where(moving[:, None], self.speed * unit, 0.0)
+        return ReferenceTable(center, h, c, sn, attract, velocity)
 
     def at(self, t: float) -> ReferenceState:
         """The reference at time ``t`` s."""

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from swarmfield._jit import threads
-from swarmfield.compiled import loop, plan, threaded
+from swarmfield.compiled import loop, plan, sensed, threaded
 from swarmfield.fields.avoidance import POSITION_ERROR
-from swarmfield.fields.command import TERMS
+from swarmfield.fields.command import R_ATTRACT, REFERENCE_COLUMNS, TERMS
 from swarmfield.reference import FixedReference
 
 #: Live robots from which a step runs on ``numba.get_num_threads()`` threads.
@@ -42,6 +42,12 @@ class _Static:
         self.tables: plan.Tables | None = None
         self.fixed = type(model.reference) is FixedReference
         self.ref: np.ndarray | None = None
+
+    def sensing_for(self, model: Any, sp: Any) -> np.ndarray:
+        """The sensing table of ``model`` (built once)."""
+        if getattr(self, "sensing", None) is None:
+            self.sensing = plan.sensing_record(model, sp)
+        return self.sensing
 
     def tables_for(self, model: Any, distances: np.ndarray, has_attract: bool) -> plan.Tables:
         key = (tuple(np.asarray(distances).tolist()), bool(has_attract))
@@ -79,7 +85,7 @@ def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
         ref = st.ref
     else:
         ref = plan.reference_rows(model, int(state.step), int(n))
-    has_attract = bool(ref[:, -1].any())
+    has_attract = bool(ref[:, R_ATTRACT].any())
     tb = st.tables_for(model, distances, has_attract)
     return (x, alive, act, group, int(n), ref, tb), distances
 
@@ -87,11 +93,12 @@ def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
 def advance(model: Any, state: Any, n: int) -> tuple:
     """``n`` ≥ 1 fused steps of ``model`` from ``state``; see :func:`swarmfield.engine.advance`.
 
-    Returns (x, done, nearest, clearance, distances): the state block after ``done`` steps
-    (fewer than n when a step made a live robot's state non-finite: the loop stops right
+    Returns (x, done, nearest, clearance, distances, sensed): the state block after ``done``
+    steps (fewer than n when a step made a live robot's state non-finite: the loop stops right
     after it), each robot's nearest-neighbour distance and obstacle clearance (ft) of the
-    command of the last step taken, and each group's avoidance distance D (ft). Raises
-    ValueError when a live position is not finite.
+    command of the last step taken, each group's avoidance distance D (ft), and with sensing
+    the new (estimates, position history, estimate history), else None. Raises ValueError
+    when a live position is not finite.
     """
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
@@ -101,6 +108,8 @@ def advance(model: Any, state: Any, n: int) -> tuple:
             f"state: expected {len(cols)} columns ({', '.join(cols)}), got shape {state.x.shape}"
         )
     args, distances = kernel_args(model, state, n)
+    if model.sensing is not None:
+        return _advance_sensed(model, state, args, distances)
     workers = threads() if args[2].size >= PARALLEL_MIN else 1
     if workers > 1:
         x, nearest, clearance, done, status = threaded.run(args, workers)
@@ -108,7 +117,30 @@ def advance(model: Any, state: Any, n: int) -> tuple:
         x, nearest, clearance, done, status = loop.kernel_serial(*args)
     if status == loop.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
-    return x, int(done), nearest, clearance, distances
+    return x, int(done), nearest, clearance, distances, None
+
+
+def _advance_sensed(model: Any, state: Any, args: tuple, distances: np.ndarray) -> tuple:
+    """:func:`advance` with sensing: the kernel of :mod:`.sensed` (one thread)."""
+    from swarmfield import sensing as sn_mod
+
+    x0, alive, act, group, n, ref, tb = args
+    sp = model.sensing
+    if type(model.reference) is not FixedReference:
+        ref = plan.reference_rows(model, int(state.step), int(n) + 1)
+    sn = _static(model).sensing_for(model, sp)
+    leader = sn_mod.leader_row(sp, state.ids, alive) if sp.estimated else -1
+    E0, H0, EH0 = state.est, state.history, state.est_history
+    if E0 is None or H0 is None or EH0 is None:
+        raise ValueError("state: a model with sensing needs est, history and est_history")
+    out = sensed.kernel_sensed(
+        x0, alive, act, group, n, ref, tb, sn, E0, H0, EH0, int(state.step), leader,
+        float(model.dt),
+    )  # fmt: skip
+    x, E, H, EH, nearest, clearance, done, status = out
+    if status == sensed.STATUS_BAD_POSITION:
+        raise ValueError(POSITION_ERROR)
+    return x, int(done), nearest, clearance, distances, (E, H, EH)
 
 
 def terms(model: Any, positions: Any, alive: Any, ref: Any, group: Any = None) -> tuple:
@@ -125,7 +157,7 @@ def terms(model: Any, positions: Any, alive: Any, ref: Any, group: Any = None) -
     a = np.ascontiguousarray(alive, dtype=np.bool_)
     g = np.zeros(n, np.int64) if group is None else np.ascontiguousarray(group, dtype=np.int64)
     distances = model.avoidance_distances(a, g)
-    R = np.zeros((1, 10))
+    R = np.zeros((1, len(REFERENCE_COLUMNS)))
     has_attract = plan.reference_row(ref, R[0])
     tb = plan.tables(model, distances, has_attract)
     out = np.zeros((7, n, 3))

@@ -31,7 +31,7 @@ import numpy as np
 
 from swarmfield._jit import driver, scalar
 from swarmfield.fields import avoidance as av
-from swarmfield.fields.command import command_eq15_16, command_terms_eq15_16
+from swarmfield.fields.command import command_eq15_16, command_terms_eq15_16, reference_at
 from swarmfield.neighbors import cells
 from swarmfield.vehicles.base import load_row, store_row
 from swarmfield.vehicles.dispatch import vehicle_step
@@ -69,12 +69,13 @@ def rows_part(lo, hi, X, ws, R, k, tb, XN, near, clear):
     bad = 0
     order = ws.order
     acc = ws.acc
+    ref = reference_at(R, k)
     for u in range(lo, hi):
         t = order[u]
         g = ws.stab[u]
         row = load_row(X, t, tb.cmap)
         ux, uy, uz, clearance = command_eq15_16(
-            row[0], row[1], row[2], R, k, tb.form[g], tb.avoid[g], tb.attract[0],
+            row[0], row[1], row[2], ref, tb.form[g], tb.avoid[g], tb.attract[0],
             (acc[u, 0], acc[u, 1], acc[u, 2]), tb.oc, tb.orad,
         )  # fmt: skip
         new = vehicle_step(row, ux, uy, uz, tb.veh[g])
@@ -186,6 +187,7 @@ def evaluate(P, alive, group, R, tb, out, near_all, clear_all):
     if not neighbours(X, ids, grp, tb, ws):
         return False
     rob = np.zeros((n, 3))
+    ref = reference_at(R, 0)
     for u in range(m):
         i = ws.sid[u]
         rob[i, 0] = ws.acc[u, 0]
@@ -196,7 +198,7 @@ def evaluate(P, alive, group, R, tb, out, near_all, clear_all):
         g = group[i]
         pz = P[i, 2] if dim == 3 else 0.0
         out_, perp, inner, plane, robots, obstacles, attract, clearance = command_terms_eq15_16(
-            P[i, 0], P[i, 1], pz, R, 0, tb.form[g], tb.avoid[g], tb.attract[0],
+            P[i, 0], P[i, 1], pz, ref, tb.form[g], tb.avoid[g], tb.attract[0],
             (rob[i, 0], rob[i, 1], rob[i, 2]), tb.oc, tb.orad,
         )  # fmt: skip
         terms = (out_, perp, inner, plane, robots, obstacles, attract)

@@ -101,7 +101,7 @@ def reference_row(ref: ReferenceState, out: np.ndarray) -> bool:
 
 
 def reference_rows(model: Any, step: int, n: int) -> np.ndarray:
-    """(K, 10) reference rows, one per step from ``step`` (K = 1 for a fixed reference)."""
+    """(K, 13) reference rows, one per step from ``step`` (K = 1 for a fixed reference)."""
     ref = model.reference
     k = 1 if type(ref) is FixedReference else int(n)
     tab = ref.table((int(step) + np.arange(k)) * model.dt)
@@ -115,6 +115,8 @@ def reference_rows(model: Any, step: int, n: int) -> np.ndarray:
         have = ~np.isnan(tab.attract).any(axis=1)
         rows[:, 6 : 6 + d] = np.where(have[:, None], tab.attract, 0.0)
         rows[:, R_ATTRACT] = have
+    if tab.velocity is not None:
+        rows[:, 10 : 10 + d] = tab.velocity
     return rows
 
 
@@ -126,3 +128,25 @@ def tables(model: Any, distances: np.ndarray, has_attract: bool) -> Tables:
     attract = table(ATTRACTION_DTYPE, [attraction_record(model.attraction, has_attract)])
     return Tables(form, veh, avoid, attract, oc, orad, column_map(model.columns), model.dim,
                   on, exact, rc)  # fmt: skip
+
+
+def sensing_record(model: Any, sp: Any) -> np.ndarray:
+    """The (1,) sensing table of ``model`` (:func:`swarmfield.sensing.sensing_table`).
+
+    The screening slack: a robot's own position now differs from its broadcast by at most its
+    travel over the delay (the groups' top speed × delay) plus its noise (6σ per axis).
+    """
+    from swarmfield.reference import PathReference
+    from swarmfield.sensing import sensing_table
+
+    ref = model.reference
+    path = type(ref) is PathReference and ref.attract_fixed is None
+    vmax = max(float(getattr(g.vehicle, "max_speed", 0.0)) for g in model.groups)
+    slack = vmax * sp.delay_steps * float(model.dt) + 6.0 * sp.noise * math.sqrt(model.dim)
+    return sensing_table(
+        sp,
+        lead=float(ref.lead) if path else 0.0,
+        attract_moving=bool(getattr(ref, "attract_moving", False)),
+        path=path,
+        slack=slack,
+    )

@@ -10,49 +10,62 @@ is the same with ``circulate = "none"``), the obstacle terms from
 :func:`~swarmfield.fields.attraction.attraction_eq14`. The robot–robot sum is computed for all
 robots at once by the cell list (:mod:`swarmfield.neighbors.cells`) and passed in.
 
-The reference of one step is a row of :data:`REFERENCE_COLUMNS`: the virtual centre, the
-formation frame's heading with its cosine and sine, the attractive point and whether there is
-one.
+The reference a robot acts on is a tuple of :data:`REFERENCE_COLUMNS`' first ten values: the
+virtual centre, the formation frame's heading with its cosine and sine, the attractive point
+and whether there is one (a row of the per-step table, or a robot's own estimate when the
+centre is estimated); the last three columns of the table hold the centre's velocity.
 """
 
 from __future__ import annotations
 
 import math
 
-from swarmfield._jit import inline
+from swarmfield._jit import inline, scalar
 from swarmfield.fields.attraction import attraction_eq14
 from swarmfield.fields.avoidance import obstacles_eq11
 from swarmfield.fields.formation import formation_eq6
 
 #: Columns of a reference row (one row per step, or one for a fixed reference).
-REFERENCE_COLUMNS = ("cx", "cy", "cz", "heading", "cos", "sin", "ax", "ay", "az", "attract")
+REFERENCE_COLUMNS = (
+    "cx", "cy", "cz", "heading", "cos", "sin", "ax", "ay", "az", "attract", "vx", "vy", "vz",
+)  # fmt: skip
 R_CX, R_CY, R_CZ, R_HEADING, R_COS, R_SIN, R_AX, R_AY, R_AZ, R_ATTRACT = range(10)
+R_VX, R_VY, R_VZ = 10, 11, 12
+
+
+@scalar
+def reference_at(R, k):
+    """Row k of the reference table as the tuple the command functions take."""
+    return (
+        R[k, 0], R[k, 1], R[k, 2], R[k, 3], R[k, 4], R[k, 5], R[k, 6], R[k, 7], R[k, 8], R[k, 9],
+    )  # fmt: skip
+
+
 #: Names of the terms :func:`command_terms_eq15_16` returns, in order.
 TERMS = ("out", "perp", "in", "plane", "robots", "obstacles", "attract")
 
 
 @inline
-def command_terms_eq15_16(px, py, pz, R, k, F, A, T, robots, oc, orad):
+def command_terms_eq15_16(px, py, pz, ref, F, A, T, robots, oc, orad):
     """Every term of eq. (15)/(16) for the robot at p (ft), world coordinates.
 
-    ``R[k]`` is this step's reference row, ``F``, ``A``, ``T`` the robot's formation,
+    ``ref`` is the reference the robot acts on (:func:`reference_at`), ``F``, ``A``, ``T`` the
+    robot's formation,
     avoidance and attraction records, ``robots`` its robot–robot sum (3 floats), ``oc`` (M, 3)
     and ``orad`` (M,) the obstacles (which repel only when ``A.enabled``).
     Returns the seven 3-vectors of :data:`TERMS` and the clearance (ft) to the nearest
     obstacle surface (inf without obstacles).
     """
-    qx = px - R[k, R_CX]
-    qy = py - R[k, R_CY]
-    qz = pz - R[k, R_CZ]
-    heading = R[k, R_HEADING]
-    has_attract = R[k, R_ATTRACT] != 0.0
-    ax = px - R[k, R_AX]
-    ay = py - R[k, R_AY]
-    az = pz - R[k, R_AZ]
+    cx, cy, cz, heading, ch, sh, tx, ty, tz, attract_on = ref
+    qx = px - cx
+    qy = py - cy
+    qz = pz - cz
+    has_attract = attract_on != 0.0
+    ax = px - tx
+    ay = py - ty
+    az = pz - tz
     attract_rho = math.sqrt(ax * ax + ay * ay + az * az) if has_attract else 0.0
-    out, perp, inner, plane = formation_eq6(
-        qx, qy, qz, R[k, R_COS], R[k, R_SIN], heading != 0.0, F, attract_rho
-    )
+    out, perp, inner, plane = formation_eq6(qx, qy, qz, ch, sh, heading != 0.0, F, attract_rho)
     ox, oy, oz, clearance = obstacles_eq11(px, py, pz, oc, orad, A)
     if T.on and has_attract:
         attract = attraction_eq14(ax, ay, az, T)
@@ -62,13 +75,13 @@ def command_terms_eq15_16(px, py, pz, R, k, F, A, T, robots, oc, orad):
 
 
 @inline
-def command_eq15_16(px, py, pz, R, k, F, A, T, robots, oc, orad):
+def command_eq15_16(px, py, pz, ref, F, A, T, robots, oc, orad):
     """The summed command of eq. (15)/(16) for one robot: (ux, uy, uz, clearance).
 
     The sum is formed as ((((out + perp) + in) + plane) + robots) + obstacles + attract.
     """
     out, perp, inner, plane, rob, obs, att, clearance = command_terms_eq15_16(
-        px, py, pz, R, k, F, A, T, robots, oc, orad
+        px, py, pz, ref, F, A, T, robots, oc, orad
     )
     ux = ((((out[0] + perp[0]) + inner[0]) + plane[0]) + rob[0]) + obs[0] + att[0]
     uy = ((((out[1] + perp[1]) + inner[1]) + plane[1]) + rob[1]) + obs[1] + att[1]

@@ -388,6 +388,66 @@ def hashed_chunks(term, table, c0, c1, three, mask, rc2, ws):
 
 
 @scalar
+def full_shell(visit, ctx, dense, t0, t1, three, nx, ny, nz, mask, rc2, ws, out):
+    """For each robot t0 ≤ t < t1 (canonical order), the sum over its neighbours s ≠ t with
+    ρ² ≤ rc2 of ``visit(t, s, r2, ws, ctx)``, a tuple of out.shape[1] floats, into out[t].
+
+    Every ordered pair is visited once from its first robot's side, over its 3^d neighbour
+    cells (dense or hashed layout), in canonical order: each robot writes only its own row, so
+    any split of the robots over threads gives the same sums bit for bit. For terms that are
+    not antisymmetric and carry more than a force (messages, counts).
+    """
+    cells, _, order, sp, _, _, starts, _ = ws
+    zr = 1 if three else 0
+    width = out.shape[1]
+    r_lo = np.empty(27, dtype=np.int64)
+    r_hi = np.empty(27, dtype=np.int64)
+    for t in range(t0, t1):
+        for c in range(width):
+            out[t, c] = 0.0
+        cx = cells[order[t], 0]
+        cy = cells[order[t], 1]
+        cz = cells[order[t], 2]
+        nr = 0
+        for oz in range(-zr, zr + 1):
+            for oy in range(-1, 2):
+                for ox in range(-1, 2):
+                    if dense:
+                        xx, yy, zz = cx + ox, cy + oy, cz + oz
+                        if xx < 0 or yy < 0 or zz < 0 or xx >= nx or yy >= ny or zz >= nz:
+                            continue
+                        b = xx + nx * (yy + ny * zz)
+                        r_lo[nr] = starts[b]
+                        r_hi[nr] = starts[b + 1]
+                        nr += 1
+                        continue
+                    b = _hash(cx + ox, cy + oy, cz + oz, mask)
+                    dup = starts[b] == starts[b + 1]  # empty
+                    for u in range(nr):  # non-empty buckets have distinct starts
+                        dup |= r_lo[u] == starts[b]
+                    if not dup:
+                        r_lo[nr] = starts[b]
+                        r_hi[nr] = starts[b + 1]
+                        nr += 1
+        xi = sp[t, 0]
+        yi = sp[t, 1]
+        zi = sp[t, 2]
+        for r in range(nr):
+            for s in range(r_lo[r], r_hi[r]):
+                if s == t:
+                    continue
+                dx = xi - sp[s, 0]
+                dy = yi - sp[s, 1]
+                dz = zi - sp[s, 2]
+                r2 = dx * dx + dy * dy + dz * dz
+                if r2 <= rc2:
+                    vals = visit(t, s, r2, ws, ctx)
+                    for c in range(width):
+                        out[t, c] += vals[c]
+    return 0
+
+
+@scalar
 def load_unsorted(X, dim, ids, tab, ws):
     """Copy the robots in the caller's order (order = identity) and clear the accumulator, for
     a step without pairs. Returns ok (positions finite and within MAX_COORD)."""

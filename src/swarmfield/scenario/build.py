@@ -17,6 +17,7 @@ from swarmfield.fields.formation import FormationParams
 from swarmfield.reference import FixedReference, PathReference, Reference
 from swarmfield.scenario.load import ScenarioError
 from swarmfield.scenario.schema import Avoidance, Formation, Scenario, Spawn
+from swarmfield.sensing import SensingParams, initial_estimates
 from swarmfield.vehicles import make_vehicle, vehicle_parameters
 from swarmfield.vehicles.base import Vehicle
 
@@ -152,6 +153,31 @@ def build_groups(sc: Scenario) -> tuple[Group, ...]:
     return tuple(out)
 
 
+def sensing_key(seed: int) -> int:
+    """The counter generator's key for a run of ``seed`` (a SeedSequence of the seed, apart
+    from the run's own generator so that sensing leaves the spawn draws as they are)."""
+    return int(np.random.SeedSequence([int(seed), 0x5E115]).generate_state(1, np.uint64)[0])
+
+
+def build_sensing(sc: Scenario) -> SensingParams | None:
+    """:class:`SensingParams` of ``[sensing]`` and ``[leader]`` (None without them)."""
+    s = sc.sensing
+    if s is None:
+        return None
+    return SensingParams(
+        range=s.range,
+        noise=s.noise,
+        delay_steps=round(s.delay / sc.dt),
+        loss=s.loss,
+        estimated=s.center == "estimated",
+        gain_center=s.gain_center,
+        gain_velocity=s.gain_velocity,
+        gain_heading=s.gain_heading,
+        leaders=tuple(sc.leader.ids) if sc.leader is not None else (),
+        key=sensing_key(sc.seed),
+    )
+
+
 def build_model(sc: Scenario) -> Model:
     """The engine :class:`Model` of a scenario."""
     t = sc.attraction
@@ -173,6 +199,7 @@ def build_model(sc: Scenario) -> Model:
         obstacle_radii=np.array([o.radius for o in obstacles], dtype=np.float64),
         backend=sc.engine.backend,
         groups=build_groups(sc),
+        sensing=build_sensing(sc),
     )
 
 
@@ -254,7 +281,7 @@ def initial_state(sc: Scenario, model: Model, rng: np.random.Generator) -> Swarm
             groups.append(np.full(pos.shape[0], k, np.int64))
     x = np.concatenate(blocks, axis=0)
     n = x.shape[0]
-    return SwarmState(
+    state = SwarmState(
         step=0,
         ids=np.arange(n, dtype=np.int64),
         alive=np.ones(n, dtype=bool),
@@ -262,4 +289,39 @@ def initial_state(sc: Scenario, model: Model, rng: np.random.Generator) -> Swarm
         next_id=n,
         group=np.concatenate(groups),
         dim=sc.dim,
+    )
+    return with_sensing(model, state)
+
+
+def with_sensing(model: Model, state: SwarmState, first: int = 0) -> SwarmState:
+    """``state`` with the sensing arrays of rows ``first`` … (new robots) filled in: each
+    estimate where its robot stands (the leaders' the reference), the histories as if the
+    robots had stood still. Unchanged without sensing."""
+    sp = model.sensing
+    if sp is None:
+        return state
+    from dataclasses import replace
+
+    from swarmfield.sensing import leader_row
+
+    n, d = state.n, state.dim
+    pos = state.positions[first:]
+    head = state.x[first:, model.columns.index("heading")]
+    new = initial_estimates(pos, head) if sp.estimated else np.zeros((n - first, 8))
+    lead = leader_row(sp, state.ids, state.alive) if sp.estimated else -1
+    if lead >= first:
+        ref = model.reference.table(np.array([state.step * model.dt]))
+        new[lead - first, :d] = ref.center[0]
+        new[lead - first, 3 : 3 + d] = ref.velocity[0]
+        new[lead - first, 6], new[lead - first, 7] = ref.cos[0], ref.sin[0]
+    hist = np.zeros((sp.slots, n - first, 3))
+    hist[:, :, :d] = pos
+    ehist = np.broadcast_to(new, (sp.slots, *new.shape)).copy()
+    if first == 0 or state.est is None:
+        return replace(state, est=new, history=hist, est_history=ehist)
+    return replace(
+        state,
+        est=np.concatenate([state.est, new]),
+        history=np.concatenate([state.history, hist], axis=1),
+        est_history=np.concatenate([state.est_history, ehist], axis=1),
     )

@@ -291,6 +291,44 @@ class Obstacle(_Table):
     radius: Pos
 
 
+class Sensing(_Table):
+    """``[sensing]``: what each robot perceives of the others, and of the centre.
+
+    Each robot broadcasts its position (with an error of standard deviation ``noise`` ft) and,
+    with ``center = "estimated"``, its estimate of the formation's centre; another robot hears
+    it when the two are within ``range`` ft, unless the message is lost (probability ``loss``
+    per neighbour per step), ``delay`` s after it was sent. Avoidance uses only what is heard.
+    Without a ``[sensing]`` table every robot knows every other robot and the centre exactly
+    (the paper's centralised model).
+    """
+
+    range: Pos | None = None
+    noise: NonNeg = 0.0
+    delay: NonNeg = 0.0
+    loss: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    #: "shared": every robot knows the centre and path; "estimated": only the leader does
+    #: (``[leader]``), the others estimate it by consensus on the estimates they hear.
+    center: Literal["shared", "estimated"] = "shared"
+    #: Consensus gains (1/s) of the centre, velocity and heading estimates (dt · gain < 1).
+    gain_center: Pos = 2.0
+    gain_velocity: Pos = 2.0
+    gain_heading: Pos = 2.0
+
+
+class Leader(_Table):
+    """``[leader]``: robots that know the reference, in order of succession: the first live
+    one of ``ids`` is the leader; when it is lost the next live one takes over at once."""
+
+    ids: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)]
+
+    @field_validator("ids")
+    @classmethod
+    def _distinct(cls, v: list[int]) -> list[int]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"ids = {v}: an id is listed twice")
+        return v
+
+
 class EngineTable(_Table):
     """``[engine]``: how the step is computed (never what it computes)."""
 
@@ -305,7 +343,7 @@ class Record(_Table):
     chunk_frames: Annotated[int, Field(ge=1, le=1_000_000)] = 100
 
 
-# -- events (issue 6): changes applied between steps --------------------------------------------
+# -- events: changes applied between steps ----------------------------------------------------
 
 #: Top-level tables an event's ``set`` may change; the others fix the run itself.
 SETTABLE = ("formation", "avoidance", "attraction", "path", "obstacles", "vehicle")
@@ -508,6 +546,8 @@ class Scenario(_Table):
     avoidance: Avoidance = Avoidance()
     attraction: Attraction = Attraction()
     path: Path | None = None
+    sensing: Sensing | None = None
+    leader: Leader | None = None
     obstacles: list[Obstacle] = []
     record: Record = Record()
     #: Changes during the run, applied between steps in time order (see swarmfield.events).
@@ -529,6 +569,43 @@ class Scenario(_Table):
                 f"record_every = {self.record_every!r}: must be a whole multiple of "
                 f"dt = {self.dt!r} (e.g. {max(1, round(stride)) * self.dt:.6g})"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _decentralised(self) -> Scenario:
+        sn = self.sensing
+        if sn is not None:
+            k = sn.delay / self.dt
+            if abs(k - round(k)) > 1e-6 * max(1.0, k):
+                raise ValueError(
+                    f"sensing.delay = {sn.delay!r}: must be a whole multiple of dt = {self.dt!r}"
+                )
+            if round(k) > 1000:
+                raise ValueError(f"sensing.delay = {sn.delay!r}: at most 1000 steps of dt")
+            for name in ("gain_center", "gain_velocity", "gain_heading"):
+                if getattr(sn, name) * self.dt >= 1.0:
+                    raise ValueError(
+                        f"sensing.{name} = {getattr(sn, name)!r}: must be < 1/dt = "
+                        f"{1.0 / self.dt:g} /s (the consensus step would overshoot)"
+                    )
+        estimated = sn is not None and sn.center == "estimated"
+        if estimated and self.leader is None:
+            raise ValueError(
+                'sensing.center = "estimated" needs [leader] ids = [...]: the robots that know '
+                "the reference"
+            )
+        if self.leader is not None:
+            if not estimated:
+                raise ValueError(
+                    '[leader] needs [sensing] center = "estimated" (with "shared" every robot '
+                    "knows the reference)"
+                )
+            n = self.swarm.n
+            bad = [i for i in self.leader.ids if i >= n]
+            if bad:
+                raise ValueError(
+                    f"leader.ids: unknown robot id {bad[0]}; at t = 0 the ids are 0 to {n - 1}"
+                )
         return self
 
     @model_validator(mode="after")
