@@ -61,29 +61,60 @@ def recording(
     alive: Callable[[float, int], bool] = lambda t, i: True,
     speed: float = 1.0,
     nearest: float | None = None,
+    groups: Sequence[str] | None = None,
+    avoid_distance: float | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(trajectory, reference) DataFrames in the layout of a run directory from
-    (t, positions (n, 2)) frames; robot ids are the row indices. ``nearest`` None stores
-    null (no neighbour within the cut-off); ``clearance`` is always null (no obstacle)."""
+    (t, positions (n, 2) or (n, 3)) frames; robot ids are the row indices. 3D positions add
+    ``z`` (and ``center_z`` from a 3-coordinate ``center``); ``groups`` names each robot's
+    group (the ``group`` column). ``nearest`` None stores null (no neighbour within the
+    cut-off); ``clearance`` is always null (no obstacle)."""
     rows, refs = [], []
     for t, xy in frames:
-        for i, (x, y) in enumerate(np.asarray(xy, dtype=np.float64)):
-            rows.append(
-                {
-                    "t": t,
-                    "robot": i,
-                    "x": x,
-                    "y": y,
-                    "heading": 0.0,
-                    "speed": speed,
-                    "alive": bool(alive(t, i)),
-                    "nearest": np.nan if nearest is None else nearest,
-                    "clearance": np.nan,
-                }
-            )
-        cx, cy = center(t)
-        refs.append({"t": t, "center_x": cx, "center_y": cy, "heading": heading(t)})
+        for i, p in enumerate(np.asarray(xy, dtype=np.float64)):
+            row = {
+                "t": t,
+                "robot": i,
+                "x": p[0],
+                "y": p[1],
+                "heading": 0.0,
+                "speed": speed,
+                "alive": bool(alive(t, i)),
+                "nearest": np.nan if nearest is None else nearest,
+                "clearance": np.nan,
+            }
+            if p.size == 3:
+                row["z"] = p[2]
+            if groups is not None:
+                row["group"] = groups[i]
+            rows.append(row)
+        c = tuple(center(t))
+        ref = {"t": t, "center_x": c[0], "center_y": c[1], "heading": heading(t)}
+        if len(c) == 3:
+            ref["center_z"] = c[2]
+        if avoid_distance is not None:
+            ref["avoid_distance"] = avoid_distance
+        refs.append(ref)
     return pd.DataFrame(rows), pd.DataFrame(refs)
+
+
+def on_tilted_ring(
+    n: int, r: float, normal: Sequence[float], phase: float = 0.3, center=(0.0, 0.0, 0.0)
+) -> np.ndarray:
+    """``n`` points (n, 3) evenly on a circle of radius ``r`` ft in the plane through
+    ``center`` with unit normal ∥ ``normal`` (along that plane's e1, e2 of
+    :func:`swarmfield.fields.formation.plane_basis`)."""
+    from swarmfield.fields.formation import plane_basis
+
+    e1, e2, _ = plane_basis(normal)
+    th = phase + 2 * np.pi * np.arange(n) / n
+    return np.asarray(center) + np.outer(r * np.cos(th), e1) + np.outer(r * np.sin(th), e2)
+
+
+def octahedron(r: float, center=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The 6 vertices (6, 3) of a regular octahedron on a sphere of radius ``r`` ft: every
+    vertex's nearest neighbour is r·√2 away."""
+    return np.asarray(center) + r * np.vstack([np.eye(3), -np.eye(3)])
 
 
 # -- reference runs -------------------------------------------------------------------------------
@@ -92,7 +123,7 @@ def recording(
 class ReferenceRun:
     """An uninterrupted run of a scenario (TOML text), in this process, with what the crash
     and resume tests compare against: the trajectory table sorted by (t, robot), its frame
-    times, the content hashes of both datasets and the chunk checksums."""
+    times, the content hashes of the three datasets and the chunk checksums."""
 
     def __init__(self, root: Path, text: str, name: str = "scenario.toml") -> None:
         root.mkdir(parents=True, exist_ok=True)
@@ -104,6 +135,7 @@ class ReferenceRun:
         self.times = np.unique(self.table.column("t").to_numpy())
         self.hash = content_hash(self.dir)
         self.ref_hash = content_hash(self.dir, "reference")
+        self.groups_hash = content_hash(self.dir, "groups")
         self.chunks = chunk_hashes(self.dir)
 
     def assert_same(self, out: Path, *, same_chunks: bool) -> None:
@@ -115,6 +147,7 @@ class ReferenceRun:
         assert verify(out) == []
         assert content_hash(out) == self.hash
         assert content_hash(out, "reference") == self.ref_hash
+        assert content_hash(out, "groups") == self.groups_hash
         if same_chunks:
             assert chunk_hashes(out) == self.chunks
 

@@ -37,7 +37,13 @@ from typer.testing import CliRunner
 from swarmfield.cli import app
 from swarmfield.record import atomic
 from swarmfield.record.atomic import DiskFullError
-from swarmfield.record.recorder import content_hash, read_committed, read_manifest, verify
+from swarmfield.record.recorder import (
+    FORMAT,
+    content_hash,
+    read_committed,
+    read_manifest,
+    verify,
+)
 from swarmfield.run import run
 
 KILLS = int(os.environ.get("SWARMFIELD_KILLS", "5"))
@@ -79,7 +85,7 @@ def assert_frames_match(table: pa.Table, ref: ReferenceRun) -> int:
 def check_run_dir(out: Path, ref: ReferenceRun) -> dict:
     """The invariants after a crash; returns what the crash left."""
     m = read_manifest(out)  # valid JSON (it is written atomically) …
-    assert m is not None and m["format"] == "swarmfield-run/1"
+    assert m is not None and m["format"] == FORMAT == "swarmfield-run/2"
     assert verify(out) == []  # … naming only complete chunks that match their checksums
     for entries in m["datasets"].values():
         for e in entries:
@@ -90,6 +96,7 @@ def check_run_dir(out: Path, ref: ReferenceRun) -> dict:
     seen = assert_frames_match(on_disk, ref) if on_disk.num_columns else 0
     assert committed <= seen <= committed + 5  # at most one complete chunk not yet named
     ds.dataset(out / "reference").to_table()
+    ds.dataset(out / "groups").to_table()
     metrics = out / "metrics.json"
     if metrics.exists():
         assert isinstance(json.loads(metrics.read_text()), dict)
@@ -97,7 +104,7 @@ def check_run_dir(out: Path, ref: ReferenceRun) -> dict:
     named.add((m["checkpoint"] or {}).get("file"))
     stray = [
         p.name
-        for sub in ("trajectory", "reference", "checkpoint")
+        for sub in ("trajectory", "reference", "groups", "checkpoint")
         for p in (out / sub).glob("*")
         if f"{sub}/{p.name}" not in named
     ]
@@ -187,7 +194,8 @@ def _fill_disk_after(monkeypatch, writes: int) -> None:
 
 def test_disk_full_is_reported_and_committed_data_is_intact(tmp_path, reference, monkeypatch):
     out = tmp_path / "run"
-    _fill_disk_after(monkeypatch, writes=2 + 4 * 7 + 1)  # start + 7 chunks + a bit of the 8th
+    # start (manifest, scenario) + 7 chunks (3 datasets, checkpoint, manifest) + one file
+    _fill_disk_after(monkeypatch, writes=2 + 5 * 7 + 1)
     with pytest.raises(DiskFullError) as info:
         run(reference.scenario, out, plots=False)
     text = str(info.value)

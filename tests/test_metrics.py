@@ -254,3 +254,48 @@ def test_turn_saturation_of_a_truck_circling_at_the_limit():
     assert sat is not None and len(sat) == 29
     assert np.all(sat.to_numpy() == 1.0)
     assert M.turn_saturation(traj, M.VehicleLimits(max_speed=20.0)) is None
+
+
+def test_obstacle_clearance_of_spheres():
+    p = np.array([[0.0, 0.0, 5.0], [3.0, 4.0, 0.0]])
+    c = np.array([[0.0, 0.0, 0.0]])
+    assert np.allclose(M.obstacle_clearance(p, c, np.array([1.0])), [4.0, 4.0])
+
+
+def test_turn_limit_fraction_counts_every_groups_robots():
+    """Two trucks at their steering limit and two points (no such limit): half the swarm."""
+    dw, lim, v = 0.5, np.deg2rad(30.0), 5.0
+    r = dw / np.tan(lim)
+    t = np.arange(30) * 0.1
+    phi = v * np.cos(lim) * t / r
+    rows = []
+    for robot in range(4):
+        truck = robot < 2
+        rows.append(
+            pd.DataFrame(
+                {
+                    "t": t,
+                    "robot": robot,
+                    "x": r * np.sin(phi) + 20 * robot if truck else 20.0 * robot + 0 * t,
+                    "y": r * (1 - np.cos(phi)) if truck else 0 * t,
+                    "heading": np.mod(phi + np.pi, 2 * np.pi) - np.pi if truck else 0 * t,
+                    "speed": v,
+                    "alive": True,
+                    "nearest": np.nan,
+                    "clearance": np.nan,
+                    "group": "trucks" if truck else "points",
+                }
+            )
+        )
+    traj = pd.concat(rows).sort_values(["t", "robot"], kind="stable").reset_index(drop=True)
+    ref = pd.DataFrame({"t": t, "center_x": 0.0, "center_y": 0.0, "heading": 0.0})
+    limits = {
+        "trucks": M.VehicleLimits(max_speed=20.0, wheelbase=dw, steer_limit=lim),
+        "points": M.VehicleLimits(max_speed=20.0),
+    }
+    forms = {"trucks": CIRCLE, "points": CIRCLE}
+    s = M.time_series(traj, ref, forms, limits=limits)
+    assert s["turn_limit_fraction"].iloc[0] == 0.0  # no interval ends at the first frame
+    assert np.all(s["turn_limit_fraction"].iloc[1:] == 0.5)
+    trucks = M.group_series(traj, ref, forms, limits=limits)["trucks"]
+    assert np.all(trucks["turn_limit_fraction"].iloc[1:] == 1.0)

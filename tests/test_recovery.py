@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import min_separation, ring
+from helpers import min_separation, on_tilted_ring, ring
 
 from swarmfield import recovery
 from swarmfield.fields.formation import FormationParams, ring_radius
@@ -42,6 +44,40 @@ def test_gap_ratio_is_one_for_even_arc_spacing_on_an_ellipse():
     bearings = np.sort(np.mod(np.arctan2(xy[:, 1], xy[:, 0]), 2 * np.pi))
     gaps = np.diff(np.concatenate([bearings, [bearings[0] + 2 * np.pi]]))
     assert gaps.max() / gaps.min() > 1.5
+
+
+def test_a_euclidean_band_is_a_circle_whatever_the_widths():
+    """With ``radius = "euclidean"`` the band is the circle |Δ| = r*: even bearings are even
+    (the widths' scaling would call this spacing uneven; it did before this was fixed)."""
+    euclid = replace(ELLIPSE, radius="euclidean")
+    assert recovery.gap_ratio(recovery.band_coordinate(ring(12), euclid)) == pytest.approx(1.0)
+    assert recovery.gap_ratio(recovery.band_coordinate(ring(12), ELLIPSE)) > 1.5
+
+
+def test_a_tilted_ring_is_measured_in_its_plane():
+    tilted = FormationParams(widths=(3.091, 3.091, 3.091), plane_normal=(1.0, 0.0, 1.0))
+    r = ring_radius(tilted)
+    p = on_tilted_ring(8, r, tilted.plane_normal)
+    m = recovery.frame_recovery(p, np.zeros(3), 0.0, tilted, r)
+    assert m["band_error_ft"] == pytest.approx(0.0, abs=1e-9)
+    assert m["gap_ratio"] == pytest.approx(1.0, abs=1e-9)
+    assert m["min_separation_ft"] == pytest.approx(2 * r * np.sin(np.pi / 8))
+    flat = FormationParams()  # the same points against a flat ring: off the band, uneven
+    off = recovery.frame_recovery(p[:, :2], np.zeros(2), 0.0, flat, r)
+    assert off["band_error_ft"] > 1.0 and off["gap_ratio"] > 1.3
+
+
+def test_frame_recovery_of_two_groups_on_two_rings():
+    outer = FormationParams(d_c=16.0)
+    r1, r2 = ring_radius(CIRCLE), ring_radius(outer)
+    xy = np.vstack([ring(4, r1), ring(4, r2, phase=0.3 + np.pi / 4)])
+    g = np.array([0] * 4 + [1] * 4)
+    m = recovery.frame_recovery(xy, np.zeros(2), 0.0, [CIRCLE, outer], [r1, r2], g)
+    assert m["band_error_ft"] == pytest.approx(0.0, abs=1e-9)
+    assert m["radius_error_ft"] == pytest.approx(0.0, abs=1e-9)
+    assert m["gap_ratio"] == pytest.approx(1.0, abs=1e-9)  # interleaved: 8 even bearings
+    one = recovery.frame_recovery(xy, np.zeros(2), 0.0, CIRCLE, r1)
+    assert one["band_error_ft"] == pytest.approx((r2 - r1) / np.sqrt(2))
 
 
 def test_min_separation_matches_all_pairs():

@@ -98,7 +98,9 @@ CRASH = textwrap.dedent(
 POINTS = [
     ("trajectory/part-000004.parquet", "before", 1),  # chunk written aside, not renamed
     ("trajectory/part-000004.parquet", "after", 1),  # trajectory chunk in place, no reference
-    ("checkpoint/step-000000000025.npz", "before", 1),  # both chunks in place, no checkpoint
+    ("reference/part-000004.parquet", "after", 1),  # reference in place, no groups chunk
+    ("groups/part-000004.parquet", "after", 1),  # the three chunks in place
+    ("checkpoint/step-000000000025.npz", "before", 1),  # all chunks in place, no checkpoint
     ("checkpoint/step-000000000025.npz", "after", 1),  # new checkpoint, old manifest
     ("manifest.json", "after", 6),  # chunk 4 committed, the old checkpoint not yet removed
 ]
@@ -247,8 +249,13 @@ def test_checkpoint_holds_no_pickle_and_the_full_state(tmp_path, reference):
     ck = reference.dir / read_manifest(reference.dir)["checkpoint"]["file"]
     with np.load(ck, allow_pickle=False) as z:
         assert set(z.files) == {
-            "format", "step", "ids", "alive", "x", "next_id", "event_index", "rng"
+            "format", "step", "ids", "alive", "x", "next_id", "event_index", "rng",
+            "group", "dim", "columns", "groups",
         }  # fmt: skip
         assert all(z[k].dtype != object for k in z.files)
+        assert str(z["format"]) == "swarmfield-checkpoint/2"
         assert int(z["step"]) == 100
+        assert int(z["dim"]) == 2 and z["group"].tolist() == [0] * z["ids"].size
+        assert z["columns"].tolist() == ["x", "y", "heading", "speed"]  # the point vehicle
+        assert z["groups"].tolist() == ["default"]
         assert '"bit_generator": "PCG64"' in str(z["rng"])

@@ -274,7 +274,7 @@ def test_chunks_without_a_checkpoint_are_refused(interrupted):
 
 
 def test_a_checkpoint_of_another_scenario_is_refused(interrupted, tmp_path, trucks):
-    """A checkpoint copied in from a truck run (7 state columns, not 5)."""
+    """A checkpoint copied in from a truck run (7 state columns, not the unicycle's 5)."""
     m = _manifest(interrupted)
     truck_ck = trucks.dir / read_manifest(trucks.dir)["checkpoint"]["file"]
     ck = interrupted / m["checkpoint"]["file"]
@@ -283,7 +283,10 @@ def test_a_checkpoint_of_another_scenario_is_refused(interrupted, tmp_path, truc
     m["checkpoint"]["step"] = read_manifest(trucks.dir)["checkpoint"]["step"]
     _rewrite_manifest(interrupted, m)
     msg = _refused(interrupted)
-    assert msg.startswith(f"--resume {interrupted}: {ck}: state of shape (8, 7)")
+    assert msg.startswith(
+        f"--resume {interrupted}: {ck}: state columns x, y, heading, speed, current, omega_m, "
+        "steer; the scenario's are x, y, heading, speed, turn_rate"
+    )
 
 
 def test_an_intact_interrupted_run_still_resumes(interrupted, unicycles):

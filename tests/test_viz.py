@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 from swarmfield.cli import app
 from swarmfield.engine import TERMS
 from swarmfield.fields.formation import FormationParams
+from swarmfield.metrics import FormationSchedule
 from swarmfield.run import run
 from swarmfield.scenario.build import build_model
 from swarmfield.scenario.load import load_scenario
@@ -235,3 +236,51 @@ def test_run_writes_snapshots_and_metrics_png(tmp_path):
     assert len(snap.markers) == 6 and len(snap.patches) == 0
     mp = res.plot_metrics()
     assert len(mp.axes) == len(PANELS) and mp.event_lines == []
+
+
+# -- 3D projections -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.6])
+def test_the_outline_of_an_ellipsoidal_shell_in_each_view(heading):
+    """Semi-axes a, b, c along the formation frame (turned by ``heading``): from above the
+    ellipse (a, b) turned by the heading; from the side (x–z) an upright ellipse of half-width
+    √(a² cos² h + b² sin² h) and half-height c."""
+    from swarmfield.metrics import band_semi_axes
+    from swarmfield.viz.formation import projected_band, projections
+
+    shell = FormationParams(widths=(1.0, 4.0, 9.0), shape="shell")
+    a, b, c = band_semi_axes(shell, 6.0)
+    assert (a, b, c) == pytest.approx((6.0, 3.0, 2.0))
+    top, side = projections(3)
+    centre = np.array([1.0, -2.0, 3.0])
+    xy = projected_band(centre, heading, shell, 6.0, top, n=2001)
+    rot = np.array([[np.cos(heading), np.sin(heading)], [-np.sin(heading), np.cos(heading)]])
+    local = (xy - centre[:2]) @ rot.T
+    np.testing.assert_allclose((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2, 1.0, atol=1e-9)
+    xz = projected_band(centre, heading, shell, 6.0, side, n=2001) - centre[[0, 2]]
+    half = np.sqrt(a**2 * np.cos(heading) ** 2 + b**2 * np.sin(heading) ** 2)
+    np.testing.assert_allclose((xz[:, 0] / half) ** 2 + (xz[:, 1] / c) ** 2, 1.0, atol=1e-9)
+
+
+def test_a_flat_3d_ring_is_seen_from_the_side_along_y():
+    from swarmfield.viz.formation import projected_band, projections
+
+    flat = FormationParams(widths=(3.091, 3.091, 3.091))
+    schedules = {"default": FormationSchedule.constant(flat)}
+    top, side = projections(3, schedules)
+    assert side.name == "side (x–z)"
+    xz = projected_band(np.array([0.0, 0.0, 4.0]), 0.0, flat, 10.0, side)
+    np.testing.assert_allclose(xz[:, 1], 4.0)  # a level ring: a horizontal line at its height
+    assert xz[:, 0].max() == pytest.approx(10.0, rel=1e-3)
+
+
+def test_series_panels_for_3d_runs():
+    from swarmfield.viz.series import NN_PANEL, PLANE_PANEL, panels_for
+
+    ring3 = pd.DataFrame({"plane_offset_max_ft": [0.1]})
+    shell = pd.DataFrame({"nn_distance_cv": [0.1]})
+    assert PLANE_PANEL in panels_for(ring3) and "shape" not in [p[0] for p in panels_for(ring3)]
+    titles = [p[0] for p in panels_for(shell, path=False)]
+    assert NN_PANEL in panels_for(shell, path=False) and "angular gaps" not in titles
+    assert panels_for(pd.DataFrame(), path=True) == PANELS

@@ -5,10 +5,13 @@ against the formation in force after it (its own ring radius r* where S_in = S_o
 band shape), frame by frame, up to the next event:
 
 - band error: RMS over the live robots of ρ − r*, ρ the band radius of
-  :func:`swarmfield.fields.formation.formation_radius` in the formation frame;
+  :func:`swarmfield.fields.formation.formation_radius` in the formation frame, each robot
+  against its own group's formation (in-plane radius for a ring, ellipsoidal for a shell);
 - gap ratio: largest / smallest gap between neighbours along the band, measured in arc length
-  (on a circle, the ratio of angular gaps; on an ellipse, even spacing reads 1 too);
-- min separation: the least distance between two live robots (exact nearest neighbours).
+  in the ring's plane (on a circle, the ratio of angular gaps; on an ellipse, even spacing
+  reads 1 too); on a shell, the largest / smallest nearest-neighbour distance;
+- min separation: the least distance between two live robots (exact nearest neighbours, 2D
+  or 3D).
 
 The formation is *back within tolerance* at the first frame after which, until the next event,
 every frame has band error ≤ ``band_tol`` ft and gap ratio < ``ratio_tol``; the recovery time is
@@ -26,8 +29,13 @@ import pandas as pd
 from scipy.spatial import cKDTree
 
 from swarmfield.events import base_params, event_step, updated_params
-from swarmfield.fields.formation import FormationParams, formation_radius, to_frame
-from swarmfield.metrics import FormationSchedule
+from swarmfield.fields.formation import FormationParams, plane_basis
+from swarmfield.metrics import (
+    FormationSchedule,
+    band_geometry,
+    group_index,
+    nn_distances,
+)
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.schema import Event, Scenario
 
@@ -41,10 +49,17 @@ RATIO_TOL = 1.5
 
 def band_coordinate(local: np.ndarray, params: FormationParams) -> np.ndarray:
     """Arc length along the band, as a fraction of its perimeter in [0, 1), of each robot at
-    frame-local offsets ``local`` (n, 2) (the band point on the robot's scaled bearing)."""
+    frame-local offsets ``local`` (n, 2), or (n, 3) for a 3D ring (projected into its plane):
+    the band point on the robot's scaled bearing."""
+    q = np.asarray(local, dtype=np.float64)
+    if q.shape[1] == 3:
+        e1, e2, _ = plane_basis(params.plane_normal)
+        q = np.stack([q @ e1, q @ e2], axis=1)
     w = np.asarray(params.widths[:2], dtype=np.float64)
     s = np.sqrt(w / w.min())  # scaled coordinates: the band ρ = r* is a circle there
-    theta = np.arctan2(local[:, 1] * s[1], local[:, 0] * s[0])
+    if params.radius == "euclidean":
+        s = np.ones(2)
+    theta = np.arctan2(q[:, 1] * s[1], q[:, 0] * s[0])
     grid = np.linspace(-np.pi, np.pi, 1025)
     speed = np.hypot(np.sin(grid) / s[0], np.cos(grid) / s[1])  # |d(band point)/dθ| / r*
     arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
@@ -65,7 +80,7 @@ def gap_ratio(coord: np.ndarray) -> float:
 
 
 def min_separation(xy: np.ndarray) -> float:
-    """Least distance (ft) between two of the points ``xy`` (n, 2); inf for n < 2."""
+    """Least distance (ft) between two of the points ``xy`` (n, 2) or (n, 3); inf for n < 2."""
     if xy.shape[0] < 2:
         return float("inf")
     d, _ = cKDTree(xy).query(xy, k=2)
@@ -73,21 +88,47 @@ def min_separation(xy: np.ndarray) -> float:
 
 
 def frame_recovery(
-    xy: np.ndarray, center: np.ndarray, heading: float, params: FormationParams, target: float
+    xy: np.ndarray,
+    center: np.ndarray,
+    heading: float,
+    params: FormationParams | Sequence[FormationParams],
+    target: float | Sequence[float],
+    group: np.ndarray | None = None,
 ) -> dict[str, float]:
-    """Band error, mean radius, gap ratio and min separation of live robots at ``xy`` (n, 2)."""
+    """Band error, mean radius and radius error, gap ratio and min separation of the live
+    robots at ``xy`` (n, d), each against its group's formation (``params[group[i]]`` with
+    band radius ``target[group[i]]``; one formation: every robot's)."""
+    forms = [params] if isinstance(params, FormationParams) else list(params)
+    targets = np.broadcast_to(np.asarray(target, dtype=np.float64).reshape(-1), (len(forms),))
     n = xy.shape[0]
-    out = {"alive_count": float(n), "ring_radius_target_ft": target}
+    g = np.zeros(n, np.int64) if group is None else np.asarray(group, dtype=np.int64)
+    pool = targets[g] if n else targets
+    out = {"alive_count": float(n), "ring_radius_target_ft": float(np.mean(pool))}
     if n == 0:
         out.update(
-            radius_mean_ft=np.nan, band_error_ft=np.nan, gap_ratio=np.nan, min_separation_ft=np.inf
+            radius_mean_ft=np.nan,
+            radius_error_ft=np.nan,
+            band_error_ft=np.nan,
+            gap_ratio=np.nan,
+            min_separation_ft=np.inf,
         )
         return out
-    local = to_frame(xy - center, heading)
-    rho = formation_radius(local, params)
-    out["radius_mean_ft"] = float(rho.mean())
-    out["band_error_ft"] = float(np.sqrt(np.mean((rho - target) ** 2)))
-    out["gap_ratio"] = gap_ratio(band_coordinate(local, params))
+    geo = band_geometry(xy, center, heading, forms, targets, g)
+    err = geo.rho - geo.target
+    out["radius_mean_ft"] = float(geo.rho.mean())
+    out["radius_error_ft"] = float(err.mean())
+    out["band_error_ft"] = float(np.sqrt(np.mean(err**2)))
+    ring = ~geo.shell
+    if ring.any():
+        coord = np.empty(n)
+        for k, f in enumerate(forms):
+            rows = np.flatnonzero((g == k) & ring)
+            if rows.size:
+                coord[rows] = band_coordinate(geo.local[rows], f)
+        out["gap_ratio"] = gap_ratio(coord[ring])
+    else:  # a shell: its robots' nearest-neighbour distances, largest over smallest
+        nn = nn_distances(xy)
+        out["gap_ratio"] = float(nn.max() / nn.min()) if nn.size and nn.min() > 0 else np.nan
     out["min_separation_ft"] = min_separation(xy)
     return out
 
@@ -114,14 +155,30 @@ def timeline(
 
 
 def formation_schedule(
-    scenario: Scenario, events: Sequence[Event] | None = None
+    scenario: Scenario, events: Sequence[Event] | None = None, group: int | str = 0
 ) -> FormationSchedule:
-    """The formations in force over a run: the scenario's from the start, then the one after
-    each event (from the step it is applied at), with their band radii r*."""
+    """The formations of group ``group`` (index or name; the first by default) in force over
+    a run: the scenario's from the start, then the one after each event (from the step it is
+    applied at), with their band radii r*."""
+    k = group if isinstance(group, int) else scenario.swarm.group_names.index(group)
     tl = timeline(scenario, events)
     starts = (-np.inf, *(t for t, _, _ in tl))
-    forms = (build_formation(base_params(scenario)), *(build_formation(p) for _, _, p in tl))
+    forms = (
+        build_formation(base_params(scenario), k),
+        *(build_formation(p, k) for _, _, p in tl),
+    )
     return FormationSchedule(starts, forms)
+
+
+def formation_schedules(
+    scenario: Scenario, events: Sequence[Event] | None = None
+) -> dict[str, FormationSchedule]:
+    """:func:`formation_schedule` of every group, keyed by name in the groups' order (one
+    group named "default" for a plain ``[swarm]``)."""
+    return {
+        name: formation_schedule(scenario, events, k)
+        for k, name in enumerate(scenario.swarm.group_names)
+    }
 
 
 def event_times(scenario: Scenario, events: Sequence[Event] | None = None) -> list[float]:
@@ -130,8 +187,10 @@ def event_times(scenario: Scenario, events: Sequence[Event] | None = None) -> li
 
 
 def event_kind(event: Event) -> str:
-    """``"remove"``, ``"add"``, ``"scatter"``, ``"set"`` or a ``+``-joined combination."""
-    parts = [k for k in ("remove", "add", "scatter", "set") if getattr(event, k) is not None]
+    """``"remove"``, ``"remove_group"``, ``"add"``, ``"scatter"``, ``"set"`` or a
+    ``+``-joined combination."""
+    kinds = ("remove", "remove_group", "add", "scatter", "set")
+    parts = [k for k in kinds if getattr(event, k, None) is not None]
     return "+".join(parts)
 
 
@@ -156,27 +215,40 @@ def recovery_series(
     *,
     events: Sequence[Event] | None = None,
 ) -> pd.DataFrame:
-    """:func:`frame_recovery` of every recorded frame against the formation then in force.
+    """:func:`frame_recovery` of every recorded frame, each robot against its group's
+    formation then in force.
 
-    Index t (s); columns alive_count, ring_radius_target_ft, radius_mean_ft, band_error_ft,
-    gap_ratio, min_separation_ft and ``segment`` (index of the last event applied, −1 before).
+    Index t (s); columns alive_count, ring_radius_target_ft, radius_mean_ft, radius_error_ft,
+    band_error_ft, gap_ratio, min_separation_ft and ``segment`` (index of the last event
+    applied, −1 before).
     """
     traj = traj_df.sort_values(["t", "robot"], kind="stable")
-    schedule = formation_schedule(scenario, events)
+    schedules = list(formation_schedules(scenario, events).values())
+    names = list(scenario.swarm.group_names)
+    g_all = group_index(traj, names)
     ref = ref_df.drop_duplicates("t").set_index("t")
+    dim = 3 if "z" in traj else 2
+    cols = ["center_x", "center_y", "center_z"][:dim]
+    if dim == 3 and "center_z" not in ref:
+        ref = ref.assign(center_z=0.0)
     t_all = traj["t"].to_numpy()
-    x, y, alive = (traj[c].to_numpy() for c in ("x", "y", "alive"))
+    pos = traj[["x", "y", "z"][:dim]].to_numpy(dtype=np.float64)
+    alive = traj["alive"].to_numpy().astype(bool)
+    row_of = {t: k for k, t in enumerate(ref.index.to_numpy(dtype=np.float64))}
+    centres = ref[cols].to_numpy(dtype=np.float64)
+    headings = ref["heading"].to_numpy(dtype=np.float64)
     rows = []
     for t, sl in _frames(t_all):
-        seg = schedule.index(t)  # 0 = before any event
-        r = ref.loc[t]
-        a = alive[sl].astype(bool)
+        seg = schedules[0].index(t)  # 0 = before any event (the same for every group)
+        j = row_of[t]
+        a = alive[sl]
         m = frame_recovery(
-            np.stack([x[sl][a], y[sl][a]], axis=1),
-            np.array([r["center_x"], r["center_y"]], dtype=np.float64),
-            float(r["heading"]),
-            schedule.params[seg],
-            schedule.targets[seg],
+            pos[sl][a],
+            centres[j],
+            float(headings[j]),
+            [s.params[seg] for s in schedules],
+            [s.targets[seg] for s in schedules],
+            g_all[sl][a],
         )
         m["t"], m["segment"] = t, seg - 1
         rows.append(m)
@@ -191,6 +263,13 @@ def _nanmax(a: np.ndarray) -> float:
     """Largest value ignoring nan (inf counts); nan when there is none."""
     a = a[~np.isnan(a)]
     return float(a.max()) if a.size else float("nan")
+
+
+def _radius_error(rows: pd.DataFrame) -> np.ndarray:
+    """Mean ρ − r* per frame (each robot against its own r*)."""
+    if "radius_error_ft" in rows:
+        return rows["radius_error_ft"].to_numpy(dtype=np.float64)
+    return (rows["radius_mean_ft"] - rows["ring_radius_target_ft"]).to_numpy(dtype=np.float64)
 
 
 def event_recovery(
@@ -222,11 +301,11 @@ def event_recovery(
         alive_count=int(w["alive_count"].iloc[0]),
         ring_radius_target_ft=float(err[0]),
         peak_band_error_ft=_nanmax(tr["band_error_ft"].to_numpy()),
-        peak_radius_error_ft=_nanmax(np.abs(tr["radius_mean_ft"].to_numpy() - err)),
+        peak_radius_error_ft=_nanmax(np.abs(_radius_error(tr))),
         peak_gap_ratio=_nanmax(tr["gap_ratio"].to_numpy()),
         min_separation_ft=_finite(float(tr["min_separation_ft"].min())),
         final_band_error_ft=float(w["band_error_ft"].iloc[-1]),
-        final_radius_error_ft=float(w["radius_mean_ft"].iloc[-1] - err[-1]),
+        final_radius_error_ft=float(_radius_error(w)[-1]),
         final_gap_ratio=float(w["gap_ratio"].iloc[-1]),
     )
     return {key: _finite(v) if isinstance(v, float) else v for key, v in out.items()}

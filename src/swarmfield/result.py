@@ -48,6 +48,12 @@ class Result:
         """One row per recorded instant: the formation centre and its heading."""
         return _read(self.run_dir / "reference", ["t"])
 
+    def groups(self) -> pd.DataFrame:
+        """One row per group per recorded instant (``groups/``): its live robots, its
+        avoidance distance and its formation in force (sorted by t, then group; empty for a
+        run written before groups existed)."""
+        return _read(self.run_dir / "groups", ["t", "group"])
+
     def to_pandas(self) -> pd.DataFrame:
         """The trajectory as a DataFrame (same as :meth:`trajectory`)."""
         return self.trajectory()
@@ -65,12 +71,32 @@ class Result:
 
     @cached_property
     def formation_schedule(self) -> FormationSchedule:
-        """The formations in force over the run (the scenario's, then each ``set`` event's),
-        which every metric and plot measures against; ``reference/`` records the same per
-        frame (``ring_radius``, ``d_c``, ``band_x``, ``band_y``)."""
+        """The first group's formations in force over the run (the scenario's, then each
+        ``set`` event's); ``reference/`` records the same per frame (``ring_radius``, ``d_c``,
+        ``band_x``, ``band_y``). Every group's: :attr:`formation_schedules`."""
         from swarmfield.recovery import formation_schedule
 
         return formation_schedule(self.scenario)
+
+    @property
+    def group_names(self) -> tuple[str, ...]:
+        """The groups' names, in order ("default" for a plain ``[swarm]``): the values of the
+        trajectory's ``group`` column."""
+        return self.scenario.swarm.group_names
+
+    @property
+    def dim(self) -> int:
+        """Spatial dimension of the run (2 or 3)."""
+        return int(self.scenario.dim)
+
+    @cached_property
+    def formation_schedules(self) -> dict[str, FormationSchedule]:
+        """Each group's formations in force over the run, keyed by group name: what every
+        metric and plot measures that group's robots against; ``groups/`` records the same
+        per frame."""
+        from swarmfield.recovery import formation_schedules
+
+        return formation_schedules(self.scenario)
 
     @property
     def moving(self) -> bool:
@@ -80,17 +106,27 @@ class Result:
 
     @cached_property
     def limits(self):  # -> swarmfield.metrics.VehicleLimits
-        """The speed and steering limits of the run's vehicle model (for the metrics)."""
+        """The speed and steering limits of the first group's vehicle model (every group's:
+        :attr:`group_limits`)."""
+        return next(iter(self.group_limits.values()))
+
+    @cached_property
+    def group_limits(self):  # -> dict[str, swarmfield.metrics.VehicleLimits]
+        """The speed and steering limits of each group's vehicle model, keyed by group name
+        (for the metrics)."""
         from swarmfield.metrics import VehicleLimits
         from swarmfield.scenario.build import build_vehicle
 
-        v = build_vehicle(self.scenario)
-        return VehicleLimits(
-            max_speed=getattr(v, "max_speed", None),
-            wheelbase=getattr(v, "wheelbase", None),
-            steer_limit=getattr(v, "steer_limit", None),
-            max_turn_rate=getattr(v, "max_turn_rate", None),
-        )
+        out = {}
+        for k, name in enumerate(self.group_names):
+            v = build_vehicle(self.scenario, k)
+            out[name] = VehicleLimits(
+                max_speed=getattr(v, "max_speed", None),
+                wheelbase=getattr(v, "wheelbase", None),
+                steer_limit=getattr(v, "steer_limit", None),
+                max_turn_rate=getattr(v, "max_turn_rate", None),
+            )
+        return out
 
     @property
     def event_times(self) -> list[float]:
@@ -100,52 +136,97 @@ class Result:
 
         return event_times(self.scenario)
 
-    def series(self, traj: pd.DataFrame | None = None, ref: pd.DataFrame | None = None):
-        """Per-frame metrics (see :func:`swarmfield.metrics.time_series`), each frame against
-        the formation in force at its time."""
+    def series(
+        self,
+        traj: pd.DataFrame | None = None,
+        ref: pd.DataFrame | None = None,
+        groups: pd.DataFrame | None = None,
+    ) -> pd.DataFrame:
+        """Per-frame metrics of the whole swarm (see :func:`swarmfield.metrics.time_series`),
+        each robot against its group's formation in force at the frame's time."""
         from swarmfield.metrics import time_series
 
         return time_series(
             self.trajectory() if traj is None else traj,
             self.reference() if ref is None else ref,
-            self.formation_schedule,
-            limits=self.limits,
+            self.formation_schedules,
+            limits=self.group_limits,
+            groups=self.groups() if groups is None else groups,
+        )
+
+    def group_series(
+        self,
+        traj: pd.DataFrame | None = None,
+        ref: pd.DataFrame | None = None,
+        groups: pd.DataFrame | None = None,
+    ) -> dict[str, pd.DataFrame]:
+        """Per-frame metrics of each group's robots alone, keyed by group name (see
+        :func:`swarmfield.metrics.group_series`)."""
+        from swarmfield.metrics import group_series
+
+        return group_series(
+            self.trajectory() if traj is None else traj,
+            self.reference() if ref is None else ref,
+            self.formation_schedules,
+            limits=self.group_limits,
+            groups=self.groups() if groups is None else groups,
         )
 
     def write_metrics(self, extra: dict[str, Any] | None = None) -> dict[str, Any]:
-        """Compute the summary and write ``metrics.json`` atomically."""
-        from swarmfield.metrics import summarize
+        """Compute the summary and write ``metrics.json`` atomically.
 
-        traj, ref = self.trajectory(), self.reference()
-        series = self.series(traj, ref)
+        Top-level keys describe the whole swarm (each robot measured against its own group's
+        formation); a scenario with ``[[swarm.groups]]`` adds ``groups``: the same summary
+        for each group's robots alone, keyed by group name.
+        """
+        from swarmfield.metrics import group_index, summarize
+        from swarmfield.recovery import recovery_metrics
+
+        traj, ref, groups = self.trajectory(), self.reference(), self.groups()
+        series = self.series(traj, ref, groups)
         path = self.scenario.path
-        m = {"scenario": self.scenario.name}
+        goal = None if path is None else path.waypoints[-1]
+        m: dict[str, Any] = {"scenario": self.scenario.name}
         m.update(
             summarize(
                 series,
                 traj,
                 ref,
                 target_radius=self.formation_schedule.final[1],
-                goal=None if path is None else path.waypoints[-1],
+                goal=goal,
                 limits=self.limits,
             )
         )
-        from swarmfield.recovery import recovery_metrics
-
         m.update(recovery_metrics(traj, ref, self.scenario, self.ring_radius))
+        if self.scenario.swarm.groups is not None:
+            names = list(self.group_names)
+            g_all = group_index(traj, names)
+            per = self.group_series(traj, ref, groups)
+            m["groups"] = {
+                name: summarize(
+                    per[name],
+                    traj[g_all == k],
+                    ref,
+                    target_radius=self.formation_schedules[name].final[1],
+                    goal=goal,
+                    limits=self.group_limits[name],
+                )
+                for k, name in enumerate(names)
+            }
         m.update(extra or {})
         atomic_write_json(self.run_dir / "metrics.json", m)
         return m
 
     def plot(self, ax=None, traj=None, ref=None):  # -> PlotResult
-        """Fig. 4-style plot of the run (see :func:`swarmfield.viz.formation.plot_formation`)."""
+        """Fig. 4-style plot of the run (see :func:`swarmfield.viz.formation.plot_formation`);
+        a 3D run gets a top (x–y) and a side view."""
         from swarmfield.viz.formation import plot_formation
 
         sc = self.scenario
         return plot_formation(
             self.trajectory() if traj is None else traj,
             self.reference() if ref is None else ref,
-            self.formation_schedule,
+            self.formation_schedules,
             obstacles=[(o.center, o.radius) for o in sc.obstacles],
             ax=ax,
             title=sc.name,
@@ -159,7 +240,7 @@ class Result:
         return plot_snapshots(
             self.trajectory() if traj is None else traj,
             self.reference() if ref is None else ref,
-            self.formation_schedule,
+            self.formation_schedules,
             obstacles=[(o.center, o.radius) for o in sc.obstacles],
             waypoints=None if sc.path is None else sc.path.waypoints,
             times=times,
@@ -167,26 +248,31 @@ class Result:
             title=sc.name,
         )
 
-    def plot_metrics(self, series=None):  # -> SeriesPlot
+    def plot_metrics(self, series=None, groups=None):  # -> SeriesPlot
         """Metrics over time with the events marked (:func:`swarmfield.viz.series`); the
-        path-tracking panels only for a formation that follows a path."""
+        path-tracking panels only for a formation that follows a path; with several groups,
+        each group's band error and separation too (``groups``: :meth:`group_series`)."""
         from swarmfield.viz.series import plot_metrics
 
+        if groups is None and len(self.group_names) > 1:
+            groups = self.group_series()
         return plot_metrics(
             self.series() if series is None else series,
             events=self.event_times,
             path=self.moving,
             title=self.scenario.name,
+            groups=groups,
         )
 
     def write_plots(self) -> list[Path]:
         """Write ``formation.png``, ``snapshots.png`` and ``metrics.png`` (each atomically)
         and return the paths written."""
-        traj, ref = self.trajectory(), self.reference()
+        traj, ref, groups = self.trajectory(), self.reference(), self.groups()
+        per = self.group_series(traj, ref, groups) if len(self.group_names) > 1 else None
         figures = {
             "formation.png": (self.plot(traj=traj, ref=ref).figure, 120),
             "snapshots.png": (self.plot_snapshots(traj=traj, ref=ref).figure, 110),
-            "metrics.png": (self.plot_metrics(self.series(traj, ref)).figure, 90),
+            "metrics.png": (self.plot_metrics(self.series(traj, ref, groups), per).figure, 90),
         }
         paths = []
         for name, (fig, dpi) in figures.items():
@@ -194,6 +280,21 @@ class Result:
             atomic_write(path, lambda p, f=fig, d=dpi: f.savefig(p, dpi=d, format="png"))
             paths.append(path)
         return paths
+
+    def _repr_png_(self) -> bytes:
+        """The run's Fig. 4-style figure as PNG bytes, so that a ``Result`` shows inline in
+        Jupyter (:func:`swarmfield.viz.notebook.result_png`)."""
+        from swarmfield.viz.notebook import result_png
+
+        return result_png(self)
+
+    def view(self, height: int = 820):  # -> swarmfield.viz.notebook.ViewerFrame
+        """The interactive viewer of this run, embedded in a notebook cell (an iframe of the
+        self-contained page ``swarmfield view`` writes; ``height`` in px). ``.save(PATH)``
+        writes the page to a file."""
+        from swarmfield.viz.notebook import view
+
+        return view(self.run_dir, height=height)
 
     def save(self, directory: str | Path) -> Path:
         """Copy the whole run directory to ``directory`` (which must not exist)."""

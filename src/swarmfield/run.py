@@ -3,9 +3,13 @@
 Output layout of ``swarmfield run --out DIR`` (a promise to users; later versions only add):
 
 - ``scenario.toml``  the fully resolved scenario (``swarmfield run DIR/scenario.toml`` reruns it)
-- ``trajectory/``    Parquet dataset: t, robot, x, y, heading, speed, alive (+ nearest, clearance)
-- ``reference/``     Parquet dataset: t, center_x, center_y (+ heading, attract_x, attract_y, …,
-                     and the formation in force: ring_radius, d_c, band_x, band_y)
+- ``trajectory/``    Parquet dataset: t, robot, x, y (+ z in 3D), heading, speed, alive, nearest,
+                     clearance, group (the robot's group name; "default" for a plain [swarm])
+- ``reference/``     Parquet dataset: t, center_x, center_y (+ center_z), heading, attract_x,
+                     attract_y (+ attract_z), …, and the first group's formation in force:
+                     ring_radius, d_c, band_x, band_y
+- ``groups/``        Parquet dataset, one row per group per instant: its live robots, its
+                     avoidance distance and its formation in force (the same columns, + 3D ones)
 - ``metrics.json``   summary metrics, each named with its unit
 - ``formation.png``  a Fig. 4-style plot
 - ``snapshots.png``  positions at t_b, t_m, t_f (Figs. 5–7 style)
@@ -38,7 +42,7 @@ import tomli_w
 
 from swarmfield import engine
 from swarmfield.engine import SwarmState
-from swarmfield.metrics import band_axes
+from swarmfield.metrics import band_axes, band_columns
 from swarmfield.record import checkpoint as ckpt
 from swarmfield.record.atomic import DiskFullError, atomic_write_json, atomic_write_text
 from swarmfield.record.recorder import (
@@ -117,6 +121,7 @@ def _clear_run_files(out: Path) -> None:
     for sub, pattern in (
         ("trajectory", "part-"),
         ("reference", "part-"),
+        ("groups", "part-"),
         (CHECKPOINT_DIR, "step-"),
     ):
         d = out / sub
@@ -175,18 +180,26 @@ class _Stop:
 
 
 class _BandCache:
-    """(ring_radius, d_c, band_x, band_y) of ``sim.model.formation``, computed once per model
-    object (a ``set`` event replaces the model; r* needs a root find)."""
+    """The formations in force of ``sim.model``, computed once per model object (a ``set``
+    event replaces the model; r* needs a root find): the first group's (ring_radius, d_c,
+    band_x, band_y) for ``reference/`` and every group's formation columns for ``groups/``."""
 
     def __init__(self) -> None:
         self._model: object | None = None
         self._band: tuple[float, float, float, float] = (np.nan,) * 4
+        self._groups: list[dict[str, Any]] = []
 
     def __call__(self, model: engine.Model) -> tuple[float, float, float, float]:
         if model is not self._model:
             self._band = band_axes(model.formation)
+            self._groups = [band_columns(g.formation) for g in model.groups]
             self._model = model
         return self._band
+
+    def groups(self, model: engine.Model) -> list[dict[str, Any]]:
+        """Each group's formation columns (:func:`swarmfield.metrics.band_columns`)."""
+        self(model)
+        return self._groups
 
 
 def _record(
@@ -196,20 +209,29 @@ def _record(
     diag: engine.Diagnostics,
     band: _BandCache | None = None,
 ) -> None:
-    ref = sim.model.reference.at(engine.time_of(sim.model, state))
+    model = sim.model
+    band = band or _BandCache()
+    t = engine.time_of(model, state)
+    ref = model.reference.at(t)
+    cols = model.columns
     rec.frame(
         step=state.step,
-        t=engine.time_of(sim.model, state),
+        t=t,
         ids=state.ids,
         alive=state.alive,
-        x=state.x,
+        positions=state.positions,
+        headings=state.x[:, cols.index("heading")],
+        speeds=state.x[:, cols.index("speed")],
         nearest=diag.nearest,
         clearance=diag.clearance,
         center=ref.center,
         heading=ref.heading,
         attract=ref.attract,
         avoid_distance=diag.distance,
-        band=(band or _BandCache())(sim.model),
+        band=band(model),
+        group=state.group,
+        group_distances=diag.distances,
+        group_bands=band.groups(model),
     )
 
 
@@ -281,6 +303,8 @@ def run(
         chunk_frames=sc.record.chunk_frames,
         checkpoint=lambda: save_checkpoint(out, sim),
         manifest=manifest,
+        dim=sim.model.dim,
+        group_names=sim.model.group_names,
     )
     started = time.perf_counter()
     with _Stop() as stop:
@@ -424,8 +448,9 @@ def _resume(out: Path) -> tuple[Simulation, dict[str, Any]]:
     complete = bool(manifest.get("complete"))
     if not complete:
         if ck is None and named:
+            chunks = len(manifest["datasets"].get("trajectory", []))
             raise OutputDirError(
-                f"--resume {out}: {len(named) // 2} chunks are committed but no checkpoint "
+                f"--resume {out}: {chunks} chunks are committed but no checkpoint "
                 "is named in manifest.json; the run directory was changed outside swarmfield"
             )
         if ck is not None:
@@ -434,7 +459,7 @@ def _resume(out: Path) -> tuple[Simulation, dict[str, Any]]:
             except ckpt.CheckpointError as exc:
                 raise OutputDirError(f"--resume {out}: {exc}") from None
     # Checked: now drop what the manifest does not name.
-    for sub in ("trajectory", "reference"):
+    for sub in ("trajectory", "reference", "groups"):
         d = out / sub
         if d.is_dir():
             for f in d.iterdir():

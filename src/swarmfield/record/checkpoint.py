@@ -1,12 +1,17 @@
 """Checkpoints: the full state of a run, written atomically beside each committed chunk.
 
 A checkpoint is one ``.npz`` file (``checkpoint/step-NNNNNNNNNNNN.npz``) of plain arrays: the
-step, robot ids, alive mask, vehicle state block, next id, the index of the next scheduled
-event, and the random generator's state as JSON text (``bit_generator.state``). No object
-arrays are written and files are read with ``allow_pickle=False``, so loading one never runs
-code. The manifest names the newest checkpoint with its SHA-256; a checkpoint is removed only
-after a newer one is named there, so after a crash at any moment the manifest's checkpoint
-exists and matches its checksum.
+step, robot ids, alive mask, each robot's group, the vehicle state block with its column names,
+the dimension, the groups' names, next id, the index of the next scheduled event, and the
+random generator's state as JSON text (``bit_generator.state``). No object arrays are written
+and files are read with ``allow_pickle=False``, so loading one never runs code. The manifest
+names the newest checkpoint with its SHA-256; a checkpoint is removed only after a newer one
+is named there, so after a crash at any moment the manifest's checkpoint exists and matches
+its checksum.
+
+Checkpoints of format ``swarmfield-checkpoint/1`` (written before groups and 3D) hold no
+group, dimension or column names; they are restored for the scenarios they can describe (2D,
+one group: every robot in it, the columns checked by count) and refused for the others.
 """
 
 from __future__ import annotations
@@ -25,8 +30,11 @@ if TYPE_CHECKING:
     from swarmfield.simulation import Simulation
 
 CHECKPOINT_DIR = "checkpoint"
-FORMAT = "swarmfield-checkpoint/1"
-_KEYS = ("format", "step", "ids", "alive", "x", "next_id", "event_index", "rng")
+FORMAT = "swarmfield-checkpoint/2"
+#: Written before groups and 3D: no group, dim, columns or groups arrays.
+LEGACY_FORMAT = "swarmfield-checkpoint/1"
+_KEYS_V1 = ("format", "step", "ids", "alive", "x", "next_id", "event_index", "rng")
+_KEYS = (*_KEYS_V1, "group", "dim", "columns", "groups")
 
 
 class CheckpointError(ValueError):
@@ -50,10 +58,89 @@ def save(run_dir: str | Path, sim: Simulation) -> dict[str, Any]:
         next_id=np.int64(s.next_id),
         event_index=np.int64(sim.event_index),
         rng=np.array(json.dumps(sim.rng.bit_generator.state)),
+        group=np.ascontiguousarray(s.group, dtype=np.int64),
+        dim=np.int64(s.dim),
+        columns=np.array(list(sim.model.columns), dtype=np.str_),
+        groups=np.array(list(sim.model.group_names), dtype=np.str_),
     )
     data = buf.getvalue()
     atomic_write_bytes(run_dir / name, data)
     return {"file": name, "step": int(s.step), "sha256": sha256_bytes(data)}
+
+
+def _read(path: Path) -> dict[str, Any]:
+    """The arrays of the checkpoint at ``path`` (format checked, keys complete)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "format" not in z.files:
+                raise CheckpointError(f"{path}: not a swarmfield checkpoint (no 'format')")
+            fmt = str(z["format"])
+            if fmt not in (FORMAT, LEGACY_FORMAT):
+                raise CheckpointError(
+                    f"{path}: format {fmt!r}, expected {FORMAT} (or {LEGACY_FORMAT})"
+                )
+            keys = _KEYS if fmt == FORMAT else _KEYS_V1
+            missing = [k for k in keys if k not in z.files]
+            if missing:
+                raise CheckpointError(f"{path}: not a swarmfield checkpoint (no {missing[0]!r})")
+            out: dict[str, Any] = {
+                "format": fmt,
+                "step": int(z["step"]),
+                "ids": z["ids"].astype(np.int64),
+                "alive": z["alive"].astype(bool),
+                "x": z["x"].astype(np.float64),
+                "next_id": int(z["next_id"]),
+                "event_index": int(z["event_index"]),
+                "rng": json.loads(str(z["rng"])),
+            }
+            if fmt == FORMAT:
+                out["group"] = z["group"].astype(np.int64)
+                out["dim"] = int(z["dim"])
+                out["columns"] = tuple(str(c) for c in z["columns"].reshape(-1))
+                out["groups"] = tuple(str(g) for g in z["groups"].reshape(-1))
+            return out
+    except CheckpointError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        # A truncated or overwritten file (np.load reads a zip archive).
+        raise CheckpointError(f"{path}: cannot read the checkpoint ({exc})") from None
+
+
+def _check_fits(path: Path, c: dict[str, Any], sim: Simulation) -> None:
+    """Refuse a checkpoint that does not describe ``sim``'s scenario."""
+    model = sim.model
+    x, ids, alive = c["x"], c["ids"], c["alive"]
+    if c["format"] == LEGACY_FORMAT:
+        if model.dim != 2 or len(model.groups) != 1:
+            raise CheckpointError(
+                f"{path}: written by an older swarmfield ({LEGACY_FORMAT}: 2D, one group); "
+                f"this scenario has {len(model.groups)} group(s) in {model.dim}D, so it "
+                "cannot be restored from it"
+            )
+        c["group"] = np.zeros(ids.shape[0], np.int64)
+        c["dim"] = 2
+    else:
+        if c["dim"] != model.dim:
+            raise CheckpointError(f"{path}: a {c['dim']}D state; the scenario is {model.dim}D")
+        if c["groups"] != model.group_names:
+            raise CheckpointError(
+                f"{path}: groups {', '.join(c['groups'])}; the scenario has "
+                f"{', '.join(model.group_names)}"
+            )
+        if c["columns"] != model.columns:
+            raise CheckpointError(
+                f"{path}: state columns {', '.join(c['columns'])}; the scenario's are "
+                f"{', '.join(model.columns)}"
+            )
+    n_cols = len(model.columns)
+    g = c["group"]
+    shapes_ok = (
+        x.ndim == 2 and x.shape[1] == n_cols and ids.shape == alive.shape == g.shape == x.shape[:1]
+    )
+    if not shapes_ok:
+        raise CheckpointError(f"{path}: state of shape {x.shape} does not fit the scenario")
+    if g.size and (g.min() < 0 or g.max() >= len(model.groups)):
+        raise CheckpointError(f"{path}: group index {int(g.max())} out of range")
 
 
 def load(run_dir: str | Path, entry: dict[str, Any], sim: Simulation) -> None:
@@ -65,36 +152,25 @@ def load(run_dir: str | Path, entry: dict[str, Any], sim: Simulation) -> None:
         raise CheckpointError(f"{path}: the checkpoint named in manifest.json is missing")
     if "sha256" in entry and sha256_file(path) != entry["sha256"]:
         raise CheckpointError(f"{path}: checksum mismatch (the file was changed)")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in _KEYS if k not in z.files]
-            if missing:
-                raise CheckpointError(f"{path}: not a swarmfield checkpoint (no {missing[0]!r})")
-            if str(z["format"]) != FORMAT:
-                raise CheckpointError(f"{path}: format {str(z['format'])!r}, expected {FORMAT}")
-            step = int(z["step"])
-            ids = z["ids"].astype(np.int64)
-            alive = z["alive"].astype(bool)
-            x = z["x"].astype(np.float64)
-            next_id = int(z["next_id"])
-            event_index = int(z["event_index"])
-            rng_state = json.loads(str(z["rng"]))
-    except CheckpointError:
-        raise
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-        # A truncated or overwritten file (np.load reads a zip archive).
-        raise CheckpointError(f"{path}: cannot read the checkpoint ({exc})") from None
-    n_cols = len(sim.model.vehicle.columns)
-    shapes_ok = x.ndim == 2 and x.shape[1] == n_cols and ids.shape == alive.shape == x.shape[:1]
-    if not shapes_ok:
-        raise CheckpointError(f"{path}: state of shape {x.shape} does not fit the scenario")
+    c = _read(path)
+    _check_fits(path, c, sim)
+    step = c["step"]
     if step != int(entry.get("step", step)):
         raise CheckpointError(f"{path}: holds step {step}, the manifest says {entry['step']}")
+    rng_state = c["rng"]
     if rng_state.get("bit_generator") != sim.rng.bit_generator.state["bit_generator"]:
         raise CheckpointError(f"{path}: random generator {rng_state.get('bit_generator')!r}")
-    sim.state = SwarmState(step=step, ids=ids, alive=alive, x=x, next_id=next_id)
+    sim.state = SwarmState(
+        step=step,
+        ids=c["ids"],
+        alive=c["alive"],
+        x=c["x"],
+        next_id=c["next_id"],
+        group=c["group"],
+        dim=c["dim"],
+    )
     sim.rng.bit_generator.state = rng_state
-    sim.restore_events(event_index)
+    sim.restore_events(c["event_index"])
 
 
 def prune(run_dir: str | Path, keep: str | None) -> None:

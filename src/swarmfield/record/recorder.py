@@ -4,6 +4,7 @@ Layout under the run directory::
 
     trajectory/part-000000.parquet …   one row per robot per recorded instant
     reference/part-000000.parquet …    one row per recorded instant (the formation centre)
+    groups/part-000000.parquet …       one row per group per recorded instant (its formation)
     manifest.json                      committed chunks with their SHA-256, the last checkpoint
 
 A chunk is written aside and renamed into place when complete (:mod:`swarmfield.record.atomic`);
@@ -11,11 +12,17 @@ the manifest is rewritten atomically after each chunk, so after a crash at any m
 chunk named in the manifest is complete and matches its checksum. Memory is bounded by one
 chunk (``chunk_frames`` frames or ``chunk_rows`` rows, whichever comes first).
 
-Commit order of a chunk: trajectory file, reference file, checkpoint, manifest (the commit
-point), then the previous checkpoint is removed. A crash before the manifest is rewritten can
-leave one complete, correct chunk that the manifest does not name yet; ``run --resume``
-deletes it and writes it again. :func:`committed_files` and :func:`content_hash` read only
-what the manifest names.
+The columns depend on the run: ``z`` (trajectory) and ``center_z``, ``attract_z`` (reference)
+in 3D runs only (:func:`trajectory_schema`, :func:`reference_schema`, :func:`groups_schema`).
+A run directory keeps the layout it was started with: one written before groups existed
+(manifest format ``swarmfield-run/1``: no ``group`` column, no ``groups/``) is continued in
+that layout by ``run --resume``.
+
+Commit order of a chunk: trajectory file, reference file, groups file, checkpoint, manifest
+(the commit point), then the previous checkpoint is removed. A crash before the manifest is
+rewritten can leave one complete, correct chunk that the manifest does not name yet;
+``run --resume`` deletes it and writes it again. :func:`committed_files` and
+:func:`content_hash` read only what the manifest names.
 """
 
 from __future__ import annotations
@@ -40,44 +47,92 @@ from swarmfield.record.atomic import (
     sha256_file,
 )
 
-FORMAT = "swarmfield-run/1"
+FORMAT = "swarmfield-run/2"
+#: Runs written before groups and 3D: 2D, no ``group`` column, no ``groups/`` dataset.
+LEGACY_FORMAT = "swarmfield-run/1"
 MANIFEST = "manifest.json"
+#: The datasets of a run directory, in commit order.
+DATASETS = ("trajectory", "reference", "groups")
 
-TRAJECTORY_SCHEMA = pa.schema(
-    [
-        pa.field("t", pa.float64(), metadata={"unit": "s"}),
-        pa.field("robot", pa.int64()),
-        pa.field("x", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("y", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("heading", pa.float64(), metadata={"unit": "rad"}),
-        pa.field("speed", pa.float64(), metadata={"unit": "ft/s"}),
+
+def _f(name: str, unit: str | None = None) -> pa.Field:
+    return pa.field(name, pa.float64(), metadata=None if unit is None else {"unit": unit})
+
+
+def trajectory_schema(dim: int = 2, *, groups: bool = True) -> pa.Schema:
+    """Columns of ``trajectory/``: t, robot, x, y (+ z in 3D), heading, speed, alive, nearest,
+    clearance (+ group: the robot's group name; absent only in runs of format
+    ``swarmfield-run/1``)."""
+    fields = [_f("t", "s"), pa.field("robot", pa.int64()), _f("x", "ft"), _f("y", "ft")]
+    if dim == 3:
+        fields.append(_f("z", "ft"))
+    fields += [
+        _f("heading", "rad"),  # direction of motion in the x–y plane
+        _f("speed", "ft/s"),
         pa.field("alive", pa.bool_()),
         # null: no live neighbour within the avoidance cut-off (or avoidance off, or lost)
-        pa.field("nearest", pa.float64(), metadata={"unit": "ft"}),
+        _f("nearest", "ft"),
         # null: no obstacle in the scenario (or the robot is lost)
-        pa.field("clearance", pa.float64(), metadata={"unit": "ft"}),
+        _f("clearance", "ft"),
     ]
+    if groups:
+        fields.append(pa.field("group", pa.string()))
+    return pa.schema(fields)
+
+
+#: The formation columns of ``reference/`` (the first group's) and of ``groups/`` (each
+#: group's): the formation in force at that instant (after any ``set`` event).
+BAND_FIELDS = (
+    _f("ring_radius", "ft"),  # r*, 0: no band
+    _f("d_c", "ft"),
+    _f("band_x", "ft"),  # semi-axis along the formation frame's x (a 3D ring: its plane's e1)
+    _f("band_y", "ft"),  # semi-axis along y (a 3D ring: e2)
 )
+#: 3D only, in ``groups/``: the shell's third semi-axis and the ring's plane normal.
+BAND_FIELDS_3D = (
+    _f("band_z", "ft"),  # shell: semi-axis along the frame's z; ring: 0
+    _f("normal_x"),  # ring: unit normal of its plane in the formation frame; shell: NaN
+    _f("normal_y"),
+    _f("normal_z"),
+    pa.field("shape", pa.string()),  # "ring" or "shell"
+)
+
+
+def reference_schema(dim: int = 2) -> pa.Schema:
+    """Columns of ``reference/``: t, the centre (+ center_z in 3D), heading, the attractive
+    point (+ attract_z), the first group's avoidance distance, the live robots and the first
+    group's formation in force (:data:`BAND_FIELDS`)."""
+    fields = [_f("t", "s"), _f("center_x", "ft"), _f("center_y", "ft")]
+    if dim == 3:
+        fields.append(_f("center_z", "ft"))
+    fields += [_f("heading", "rad"), _f("attract_x", "ft"), _f("attract_y", "ft")]
+    if dim == 3:
+        fields.append(_f("attract_z", "ft"))
+    fields += [_f("avoid_distance", "ft"), pa.field("alive_count", pa.int64()), *BAND_FIELDS]
+    return pa.schema(fields)
+
+
+def groups_schema(dim: int = 2) -> pa.Schema:
+    """Columns of ``groups/``: t, group, its live robots, its avoidance distance D (ft; NaN
+    without avoidance) and its formation in force (:data:`BAND_FIELDS`, + 3D ones)."""
+    fields = [
+        _f("t", "s"),
+        pa.field("group", pa.string()),
+        pa.field("alive_count", pa.int64()),
+        _f("avoid_distance", "ft"),
+        *BAND_FIELDS,
+    ]
+    if dim == 3:
+        fields += list(BAND_FIELDS_3D)
+    return pa.schema(fields)
+
+
+#: The 2D layouts (a 3D run adds z, center_z, attract_z and the 3D band columns).
+TRAJECTORY_SCHEMA = trajectory_schema(2)
+REFERENCE_SCHEMA = reference_schema(2)
+GROUPS_SCHEMA = groups_schema(2)
 #: Trajectory columns whose "none" (inf from the engine) is stored as null.
 NULLABLE = ("nearest", "clearance")
-
-REFERENCE_SCHEMA = pa.schema(
-    [
-        pa.field("t", pa.float64(), metadata={"unit": "s"}),
-        pa.field("center_x", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("center_y", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("heading", pa.float64(), metadata={"unit": "rad"}),
-        pa.field("attract_x", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("attract_y", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("avoid_distance", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("alive_count", pa.int64()),
-        # The formation in force at that instant (after any ``set`` event):
-        pa.field("ring_radius", pa.float64(), metadata={"unit": "ft"}),  # r*, 0: no band
-        pa.field("d_c", pa.float64(), metadata={"unit": "ft"}),
-        pa.field("band_x", pa.float64(), metadata={"unit": "ft"}),  # semi-axis, frame x
-        pa.field("band_y", pa.float64(), metadata={"unit": "ft"}),  # semi-axis, frame y
-    ]
-)
 
 
 class ManifestError(ValueError):
@@ -100,7 +155,7 @@ def read_manifest(run_dir: str | Path) -> dict[str, Any] | None:
     return m
 
 
-_CHUNK_NAME = re.compile(r"^(trajectory|reference)/part-[0-9]{6,}\.parquet$")
+_CHUNK_NAME = re.compile(r"^(trajectory|reference|groups)/part-[0-9]{6,}\.parquet$")
 _CHECKPOINT_NAME = re.compile(r"^checkpoint/step-[0-9]{12,}\.npz$")
 
 
@@ -128,15 +183,29 @@ def new_manifest() -> dict[str, Any]:
         "complete": False,
         "frames": 0,
         "last_step": None,
-        "datasets": {"trajectory": [], "reference": []},
+        "datasets": {name: [] for name in DATASETS},
         "checkpoint": None,
     }
+
+
+def is_legacy(manifest: dict[str, Any]) -> bool:
+    """True for a run of format ``swarmfield-run/1`` (2D, no groups: no ``group`` column and
+    no ``groups/`` dataset)."""
+    return str(manifest.get("format")) == LEGACY_FORMAT
 
 
 def _parquet_bytes(table: pa.Table) -> bytes:
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink, compression="zstd")
     return sink.getvalue().to_pybytes()
+
+
+def _names_column(index: np.ndarray, names: tuple[str, ...]) -> pa.Array:
+    """Group names (a string column) from each row's index into ``names``."""
+    codes = pa.array(np.asarray(index, dtype=np.int32), type=pa.int32())
+    return pa.DictionaryArray.from_arrays(codes, pa.array(list(names), pa.string())).cast(
+        pa.string()
+    )
 
 
 class Recorder:
@@ -148,7 +217,10 @@ class Recorder:
     chunk_frames, chunk_rows : commit a chunk when either is reached.
     checkpoint : called after each chunk's data is on disk and before the manifest names it;
         writes a checkpoint and returns its manifest entry (``file``, ``step``, ``sha256``).
-    manifest : an existing manifest to continue (resume); chunks it names are kept.
+    manifest : an existing manifest to continue (resume); chunks it names are kept, and its
+        format decides the layout (:func:`is_legacy`).
+    dim : 2 or 3 (3D adds ``z``, ``center_z``, ``attract_z`` and the 3D band columns).
+    group_names : the groups' names; a robot's ``group`` in :meth:`frame` indexes them.
     """
 
     def __init__(
@@ -159,16 +231,33 @@ class Recorder:
         chunk_rows: int = 2_000_000,
         checkpoint: Callable[[], dict[str, Any]] | None = None,
         manifest: dict[str, Any] | None = None,
+        dim: int = 2,
+        group_names: tuple[str, ...] | list[str] = ("default",),
     ) -> None:
         self.run_dir = Path(run_dir)
         self.chunk_frames = chunk_frames
         self.chunk_rows = chunk_rows
         self._checkpoint = checkpoint
         self.manifest = manifest if manifest is not None else new_manifest()
-        for name in ("trajectory", "reference"):
+        self.dim = int(dim)
+        self.group_names = tuple(str(g) for g in group_names)
+        self.legacy = is_legacy(self.manifest)
+        if self.legacy and (self.dim != 2 or len(self.group_names) != 1):
+            raise ValueError(
+                f"a run of format {LEGACY_FORMAT} holds one 2D group; this one has "
+                f"{len(self.group_names)} groups in {self.dim}D"
+            )
+        self.schemas = {
+            "trajectory": trajectory_schema(self.dim, groups=not self.legacy),
+            "reference": reference_schema(self.dim),
+        }
+        if not self.legacy:
+            self.schemas["groups"] = groups_schema(self.dim)
+        for name in self.schemas:
             (self.run_dir / name).mkdir(parents=True, exist_ok=True)
         self._traj: list[dict[str, np.ndarray]] = []
         self._ref: list[dict[str, Any]] = []
+        self._groups: list[dict[str, Any]] = []
         self._rows = 0
         last = self.manifest.get("last_step")
         self._last_step: int | None = None if last is None else int(last)
@@ -194,7 +283,9 @@ class Recorder:
         t: float,
         ids: np.ndarray,
         alive: np.ndarray,
-        x: np.ndarray,
+        positions: np.ndarray,
+        headings: np.ndarray,
+        speeds: np.ndarray,
         nearest: np.ndarray,
         clearance: np.ndarray,
         center: np.ndarray,
@@ -202,51 +293,110 @@ class Recorder:
         attract: np.ndarray | None,
         avoid_distance: float,
         band: tuple[float, float, float, float] | None = None,
+        group: np.ndarray | None = None,
+        group_distances: np.ndarray | None = None,
+        group_bands: list[dict[str, Any]] | None = None,
     ) -> None:
         """Record one instant (copies what it keeps). Commits a chunk when one is full.
 
-        ``band`` is the formation in force: (ring_radius, d_c, band_x, band_y) ft (see
-        :func:`swarmfield.metrics.band_axes`); NaN when not given. ``nearest`` and
-        ``clearance`` are stored as null where they are not finite (no neighbour within the
-        cut-off, no obstacle)."""
+        ``positions`` (N, dim) ft, ``headings`` rad and ``speeds`` ft/s (N,) are the robots';
+        ``center`` (dim,), ``heading`` and ``attract`` (dim,) the reference's. ``band`` is the
+        first group's formation in force, (ring_radius, d_c, band_x, band_y) ft (see
+        :func:`swarmfield.metrics.band_axes`); NaN when not given. ``group`` (N,) indexes
+        :attr:`group_names` (all 0 when None); ``group_distances`` (G,) is each group's
+        avoidance distance D (ft) and ``group_bands`` each group's formation columns (the
+        names of :data:`BAND_FIELDS` and, in 3D, :data:`BAND_FIELDS_3D`; missing ones are
+        NaN). ``nearest`` and ``clearance`` are stored as null where they are not finite (no
+        neighbour within the cut-off, no obstacle)."""
         if not self.wants(step):
             raise ValueError(f"frame at step {step} is not after step {self._last_step}")
         n = ids.shape[0]
-        self._traj.append(
-            {
-                "t": np.full(n, t),
-                "robot": ids.astype(np.int64, copy=True),
-                "x": x[:, 0].copy(),
-                "y": x[:, 1].copy(),
-                "heading": x[:, 2].copy(),
-                "speed": x[:, 3].copy(),
-                "alive": alive.copy(),
-                "nearest": nearest.astype(np.float64, copy=True),
-                "clearance": clearance.astype(np.float64, copy=True),
-            }
-        )
-        ax, ay = (np.nan, np.nan) if attract is None else (float(attract[0]), float(attract[1]))
+        p = np.asarray(positions)
+        if p.ndim != 2 or p.shape[1] != self.dim or p.shape[0] != n:
+            raise ValueError(f"positions of shape {p.shape}, expected ({n}, {self.dim})")
+        g = np.zeros(n, np.int64) if group is None else np.asarray(group, dtype=np.int64)
+        rows = {
+            "t": np.full(n, t),
+            "robot": ids.astype(np.int64, copy=True),
+            "x": p[:, 0].astype(np.float64, copy=True),
+            "y": p[:, 1].astype(np.float64, copy=True),
+            "heading": np.asarray(headings, dtype=np.float64).copy(),
+            "speed": np.asarray(speeds, dtype=np.float64).copy(),
+            "alive": np.asarray(alive, dtype=np.bool_).copy(),
+            "nearest": nearest.astype(np.float64, copy=True),
+            "clearance": clearance.astype(np.float64, copy=True),
+            "group": g.copy(),
+        }
+        if self.dim == 3:
+            rows["z"] = p[:, 2].astype(np.float64, copy=True)
+        self._traj.append(rows)
+        nan3 = (np.nan,) * self.dim
+        a = nan3 if attract is None else tuple(float(v) for v in np.asarray(attract)[: self.dim])
+        c = tuple(float(v) for v in np.asarray(center)[: self.dim])
         ring, d_c, bx, by = (np.nan,) * 4 if band is None else (float(v) for v in band)
-        self._ref.append(
-            {
-                "t": t,
-                "center_x": float(center[0]),
-                "center_y": float(center[1]),
-                "heading": float(heading),
-                "attract_x": ax,
-                "attract_y": ay,
-                "avoid_distance": float(avoid_distance),
-                "alive_count": int(alive.sum()),
-                "ring_radius": ring,
-                "d_c": d_c,
-                "band_x": bx,
-                "band_y": by,
-            }
-        )
+        ref = {
+            "t": t,
+            "center_x": c[0],
+            "center_y": c[1],
+            "heading": float(heading),
+            "attract_x": a[0],
+            "attract_y": a[1],
+            "avoid_distance": float(avoid_distance),
+            "alive_count": int(np.count_nonzero(alive)),
+            "ring_radius": ring,
+            "d_c": d_c,
+            "band_x": bx,
+            "band_y": by,
+        }
+        if self.dim == 3:
+            ref["center_z"], ref["attract_z"] = c[2], a[2]
+        self._ref.append(ref)
+        if not self.legacy:
+            self._group_rows(t, alive, g, group_distances, group_bands)
         self._rows += n
         self._last_step = step
         if len(self._ref) >= self.chunk_frames or self._rows >= self.chunk_rows:
             self.flush()
+
+    def _group_rows(
+        self,
+        t: float,
+        alive: np.ndarray,
+        group: np.ndarray,
+        distances: np.ndarray | None,
+        bands: list[dict[str, Any]] | None,
+    ) -> None:
+        """One row per group for the frame at ``t`` (see :func:`groups_schema`)."""
+        count = len(self.group_names)
+        live = np.bincount(group[np.asarray(alive, dtype=bool)], minlength=count)
+        names = self.schemas["groups"].names
+        for k, name in enumerate(self.group_names):
+            row: dict[str, Any] = {c: np.nan for c in names}
+            if "shape" in row:
+                row["shape"] = None
+            if bands is not None:
+                row.update({c: v for c, v in bands[k].items() if c in row})
+            row.update(
+                t=t,
+                group=name,
+                alive_count=int(live[k]),
+                avoid_distance=np.nan if distances is None else float(distances[k]),
+            )
+            self._groups.append(row)
+
+    def _trajectory_table(self) -> pa.Table:
+        schema = self.schemas["trajectory"]
+        cols: dict[str, Any] = {}
+        for k in schema.names:
+            if k == "group":
+                g = np.concatenate([f["group"] for f in self._traj])
+                cols[k] = _names_column(g, self.group_names)
+                continue
+            v = np.concatenate([f[k] for f in self._traj])
+            if k in NULLABLE:
+                v = pa.array(v, type=pa.float64(), mask=~np.isfinite(v))
+            cols[k] = v
+        return pa.Table.from_pydict(cols, schema=schema)
 
     def flush(self) -> None:
         """Commit the buffered frames as one chunk (no-op when empty).
@@ -259,16 +409,14 @@ class Recorder:
         m = self.manifest
         index = len(m["datasets"]["trajectory"])
         name = f"part-{index:06d}.parquet"
-        cols: dict[str, Any] = {
-            k: np.concatenate([f[k] for f in self._traj]) for k in TRAJECTORY_SCHEMA.names
+        tables = {
+            "trajectory": self._trajectory_table(),
+            "reference": pa.Table.from_pylist(self._ref, schema=self.schemas["reference"]),
         }
-        for k in NULLABLE:
-            v = cols[k]
-            cols[k] = pa.array(v, type=pa.float64(), mask=~np.isfinite(v))
-        traj = pa.Table.from_pydict(cols, schema=TRAJECTORY_SCHEMA)
-        ref = pa.Table.from_pylist(self._ref, schema=REFERENCE_SCHEMA)
+        if "groups" in self.schemas:
+            tables["groups"] = pa.Table.from_pylist(self._groups, schema=self.schemas["groups"])
         entries = {}
-        for dataset, table in (("trajectory", traj), ("reference", ref)):
+        for dataset, table in tables.items():
             data = _parquet_bytes(table)
             atomic_write_bytes(self.run_dir / dataset / name, data)
             entries[dataset] = {
@@ -281,7 +429,7 @@ class Recorder:
         ck = self._checkpoint() if self._checkpoint else None
         new = json.loads(json.dumps(m))  # the manifest changes only once it is on disk
         for dataset, entry in entries.items():
-            new["datasets"][dataset].append(entry)
+            new["datasets"].setdefault(dataset, []).append(entry)
         new["frames"] += len(self._ref)
         new["last_step"] = int(self._last_step) if self._last_step is not None else None
         if ck is not None:
@@ -293,6 +441,7 @@ class Recorder:
             ckpt.prune(self.run_dir, keep=ck["file"])
         self._traj.clear()
         self._ref.clear()
+        self._groups.clear()
         self._rows = 0
 
     def close(self, *, complete: bool) -> None:
@@ -314,8 +463,10 @@ def committed_files(run_dir: str | Path, dataset: str = "trajectory") -> list[Pa
 def read_committed(run_dir: str | Path, dataset: str = "trajectory") -> pa.Table:
     """Every committed row of ``dataset`` (only the chunks the manifest names)."""
     files = committed_files(run_dir, dataset)
-    schema = TRAJECTORY_SCHEMA if dataset == "trajectory" else REFERENCE_SCHEMA
     if not files:
+        schema = {"trajectory": TRAJECTORY_SCHEMA, "groups": GROUPS_SCHEMA}.get(
+            dataset, REFERENCE_SCHEMA
+        )
         return schema.empty_table()
     return ds.dataset([str(f) for f in files], format="parquet").to_table()
 
@@ -323,12 +474,15 @@ def read_committed(run_dir: str | Path, dataset: str = "trajectory") -> pa.Table
 def content_hash(run_dir: str | Path, dataset: str = "trajectory") -> str:
     """SHA-256 of the committed rows of ``dataset``, independent of how they were chunked.
 
-    Rows are sorted by (t, robot) (by t for ``reference``); the hash covers each column's
-    name, Arrow type, null mask and raw little-endian value bytes, so two datasets hash alike
-    exactly when they hold bitwise the same values (NaN payloads and the sign of zero count).
+    Rows are sorted by (t, robot) (by t for ``reference``, by (t, group) for ``groups``);
+    the hash covers each column's name, Arrow type, null mask and raw little-endian value
+    bytes (a string column: its distinct values in order of appearance and each row's index
+    into them), so two datasets hash alike exactly when they hold bitwise the same values
+    (NaN payloads and the sign of zero count).
     """
     table = read_committed(run_dir, dataset)
-    keys = [k for k in ("t", "robot") if k in table.column_names]
+    order = ("t", "group") if dataset == "groups" else ("t", "robot")
+    keys = [k for k in order if k in table.column_names]
     table = table.sort_by([(k, "ascending") for k in keys])
     h = hashlib.sha256()
     h.update(f"rows={table.num_rows};".encode())
@@ -337,6 +491,11 @@ def content_hash(run_dir: str | Path, dataset: str = "trajectory") -> str:
         h.update(f"{name}:{col.type};".encode())
         if col.null_count:
             h.update(np.asarray(col.is_null(), dtype=np.bool_).tobytes())
+        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+            enc = col.fill_null("").dictionary_encode()
+            h.update(json.dumps(enc.dictionary.to_pylist()).encode())
+            h.update(np.asarray(enc.indices, dtype="<i8").tobytes())
+            continue
         values = col.fill_null(False if pa.types.is_boolean(col.type) else 0)
         arr = np.asarray(values.to_numpy(zero_copy_only=False))
         h.update(np.ascontiguousarray(arr, dtype=arr.dtype.newbyteorder("<")).tobytes())

@@ -5,12 +5,16 @@ band numbers are measured against the formation in force at each frame. Every pa
 scenario's event times with vertical lines. Panels whose metrics are absent (e.g. obstacle
 clearance without obstacles) say so instead of drawing nothing. A formation that circles a
 fixed point gets :data:`CIRCLING_PANELS`: the path-tracking panels (cross/along track, long
-axis against the path) are replaced by the ring radius against r* and the angular gaps.
+axis against the path) are replaced by the ring radius against r* and the angular gaps. A 3D
+ring replaces the shape panel by its distance from the plane; a shell replaces the gap
+panels by its nearest-neighbour distances (:func:`panels_for`). With several groups, the
+formation and spacing panels add each group's band error and separation, dashed in the
+group's colour.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +32,7 @@ PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
         "ft",
         (
             ("band_error_rms_ft", "band error rms"),
+            ("band_error_max_ft", "band error max"),
             ("center_distance_mean_ft", "mean dist. to centre"),
         ),
     ),
@@ -50,6 +55,33 @@ PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
         "fraction of robots",
         (("speed_limit_fraction", "speed"), ("turn_limit_fraction", "steering")),
     ),
+)
+#: A 3D ring: its robots' distance from the ring's plane.
+PLANE_PANEL = (
+    "off the ring's plane",
+    "ft",
+    (("plane_offset_max_ft", "max |offset|"), ("plane_offset_rms_ft", "rms")),
+)
+#: A shell: the spread of nearest-neighbour distances.
+NN_PANEL = (
+    "nearest-neighbour distance",
+    "ft",
+    (
+        ("nn_distance_min_ft", "min"),
+        ("nn_distance_mean_ft", "mean"),
+        ("nn_distance_max_ft", "max"),
+    ),
+)
+NN_CV_PANEL = (
+    "band occupancy, spacing uniformity",
+    "–",
+    (("band_fraction", "fraction in band"), ("nn_distance_cv", "neighbour distance CV")),
+)
+#: A shell: where the swarm's centroid is against the centre.
+CENTROID_PANEL = (
+    "centroid",
+    "ft",
+    (("centroid_offset_ft", "centroid to centre"), ("vertical_offset_ft", "mean height")),
 )
 #: The panels of a formation circling a fixed point (no path to track).
 CIRCLING_PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
@@ -74,6 +106,24 @@ CIRCLING_PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
     PANELS[6],
     PANELS[7],
 )
+
+
+def panels_for(series: pd.DataFrame, path: bool = True) -> tuple:
+    """The panels for ``series``: :data:`PANELS` (``path``) or :data:`CIRCLING_PANELS`; a 3D
+    ring's :data:`PLANE_PANEL` replaces the shape panel; a shell's :data:`NN_CV_PANEL`,
+    :data:`NN_PANEL` and :data:`CENTROID_PANEL` replace the gap-uniformity, angular-gap (or
+    long-axis) and shape panels, which mean nothing on a surface."""
+    panels = list(PANELS if path else CIRCLING_PANELS)
+    titles = [p[0] for p in panels]
+    if "plane_offset_max_ft" in series:
+        panels[titles.index("shape")] = PLANE_PANEL
+    if "nn_distance_cv" in series:
+        panels[titles.index("band occupancy, gap uniformity")] = NN_CV_PANEL
+        gaps = "long axis vs. path" if path else "angular gaps"
+        panels[titles.index(gaps)] = NN_PANEL
+        if "plane_offset_max_ft" not in series:
+            panels[titles.index("shape")] = CENTROID_PANEL
+    return tuple(panels)
 
 
 @dataclass
@@ -136,15 +186,19 @@ def plot_metrics(
     title: str | None = None,
     axes: Sequence[Axes] | None = None,
     path: bool = True,
+    groups: Mapping[str, pd.DataFrame] | None = None,
 ) -> SeriesPlot:
-    """Every panel of :data:`PANELS` (``path=False``: :data:`CIRCLING_PANELS`) on a grid, or
-    on the given ``axes``, one per panel.
+    """Every panel of :func:`panels_for` (:data:`PANELS`, or with ``path=False``
+    :data:`CIRCLING_PANELS`) on a grid, or on the given ``axes``, one per panel.
 
     ``events`` are times (s) marked on every panel. The tolerance of "in the band" is drawn
     on the formation panel: the series' ``band_tol_ft`` (that of the r* in force at each
-    frame) or, for a series without it, the constant ``band_tol`` (ft).
+    frame) or, for a series without it, the constant ``band_tol`` (ft). ``groups`` (each
+    group's series, :func:`swarmfield.metrics.group_series`) adds every group's band error
+    rms to the formation panel and its min separation to the spacing panel, dashed in the
+    group's colour (:func:`swarmfield.viz.formation.group_styles`).
     """
-    panels = PANELS if path else CIRCLING_PANELS
+    panels = panels_for(series, path)
     if axes is None:
         fig = Figure(figsize=(10.0, 9.0), layout="constrained")
         grid = fig.subplots(4, 2, sharex=True)
@@ -165,8 +219,33 @@ def plot_metrics(
         out.lines.append(axs[0].plot(t, tol, color="0.5", ls=":", lw=0.8, label="band tol.")[0])
     elif band_tol is not None:
         out.lines.append(axs[0].axhline(band_tol, color="0.5", ls=":", lw=0.8))
+    if groups:
+        out.lines.extend(_group_lines(axs[0], axs[1], groups))
     for ax in axs[-2:]:
         ax.set_xlabel("t (s)", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
     return out
+
+
+def _group_lines(formation: Axes, spacing: Axes, groups: Mapping[str, pd.DataFrame]) -> list:
+    """Each group's band error rms (``formation``) and min separation (``spacing``)."""
+    from swarmfield.viz.formation import group_styles
+
+    styles = group_styles(list(groups))
+    lines = []
+    for name, s in groups.items():
+        if s.empty:
+            continue
+        t = s.index.to_numpy(dtype=np.float64)
+        color = styles[name][0]
+        for ax, col, what in (
+            (formation, "band_error_rms_ft", "band error rms"),
+            (spacing, "min_separation_ft", "min separation"),
+        ):
+            if col in s and np.isfinite(s[col].to_numpy(dtype=np.float64)).any():
+                y = s[col].to_numpy(dtype=np.float64)
+                label = f"{name}: {what}"
+                lines.append(ax.plot(t, y, "--", color=color, lw=0.8, label=label)[0])
+                ax.legend(loc="best", fontsize=6)
+    return lines
