@@ -571,6 +571,40 @@ class Scenario(_Table):
             )
         return self
 
+    @model_validator(mode="before")
+    @classmethod
+    def _origin_3d(cls, data: Any) -> Any:
+        """With ``dim = 3``, a centre left out is [0, 0, 0] (not the 2D default)."""
+        if not isinstance(data, dict) or data.get("dim") != 3:
+            return data
+        data = dict(data)
+
+        def fill(table: Any) -> Any:
+            if isinstance(table, dict) and "center" not in table:
+                return {**table, "center": [0.0, 0.0, 0.0]}
+            return table
+
+        data["formation"] = fill(data.get("formation", {}))
+        swarm = data.get("swarm")
+        if isinstance(swarm, dict):
+            swarm = dict(swarm)
+            if isinstance(swarm.get("spawn"), dict):
+                swarm["spawn"] = fill(swarm["spawn"])
+            if isinstance(swarm.get("groups"), list):
+                swarm["groups"] = [
+                    {**g, "spawn": fill(g["spawn"])} if isinstance(g, dict) and "spawn" in g else g
+                    for g in swarm["groups"]
+                ]
+            data["swarm"] = swarm
+        if isinstance(data.get("events"), list):
+            events = []
+            for e in data["events"]:
+                if isinstance(e, dict) and isinstance(e.get("add"), dict) and "spawn" in e["add"]:
+                    e = {**e, "add": {**e["add"], "spawn": fill(e["add"]["spawn"])}}
+                events.append(e)
+            data["events"] = events
+        return data
+
     @model_validator(mode="after")
     def _decentralised(self) -> Scenario:
         sn = self.sensing
@@ -752,5 +786,9 @@ class Scenario(_Table):
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data (JSON/TOML types), ``None`` values left out."""
-        return self.model_dump(mode="json", exclude_none=True)
+        """Plain data (JSON/TOML types), ``None`` values left out (and, with groups, the
+        single-swarm keys' defaults, which groups exclude)."""
+        d = self.model_dump(mode="json", exclude_none=True)
+        if self.swarm.groups is not None:
+            d["swarm"].pop("vehicle", None)
+        return d
