@@ -177,9 +177,11 @@ class Result:
 
         Top-level keys describe the whole swarm (each robot measured against its own group's
         formation); a scenario with ``[[swarm.groups]]`` adds ``groups``: the same summary
-        for each group's robots alone, keyed by group name.
+        for each group's robots alone, keyed by group name. A run with leaders
+        (``[leader]``) adds the leader's handovers
+        (:func:`swarmfield.metrics.leader_handovers`).
         """
-        from swarmfield.metrics import group_index, summarize
+        from swarmfield.metrics import group_index, leader_handovers, summarize
         from swarmfield.recovery import recovery_metrics
 
         traj, ref, groups = self.trajectory(), self.reference(), self.groups()
@@ -198,6 +200,7 @@ class Result:
             )
         )
         m.update(recovery_metrics(traj, ref, self.scenario, self.ring_radius))
+        m.update(leader_handovers(series, ref, dt=self.scenario.dt, event_times=self.event_times))
         if self.scenario.swarm.groups is not None:
             names = list(self.group_names)
             g_all = group_index(traj, names)

@@ -4,10 +4,13 @@ Output layout of ``swarmfield run --out DIR`` (a promise to users; later version
 
 - ``scenario.toml``  the fully resolved scenario (``swarmfield run DIR/scenario.toml`` reruns it)
 - ``trajectory/``    Parquet dataset: t, robot, x, y (+ z in 3D), heading, speed, alive, nearest,
-                     clearance, group (the robot's group name; "default" for a plain [swarm])
+                     clearance, group (the robot's group name; "default" for a plain [swarm]),
+                     and with ``sensing.center = "estimated"`` center_est_x, center_est_y
+                     (+ center_est_z): each robot's estimate of the formation centre
 - ``reference/``     Parquet dataset: t, center_x, center_y (+ center_z), heading, attract_x,
-                     attract_y (+ attract_z), …, and the first group's formation in force:
-                     ring_radius, d_c, band_x, band_y
+                     attract_y (+ attract_z), …, the first group's formation in force:
+                     ring_radius, d_c, band_x, band_y, and leader (the leader's id; null
+                     without an estimated centre or once no leader is left)
 - ``groups/``        Parquet dataset, one row per group per instant: its live robots, its
                      avoidance distance and its formation in force (the same columns, + 3D ones)
 - ``metrics.json``   summary metrics, each named with its unit
@@ -56,6 +59,7 @@ from swarmfield.record.recorder import (
 from swarmfield.result import Result
 from swarmfield.scenario.load import ScenarioError, load_scenario
 from swarmfield.scenario.schema import Scenario
+from swarmfield.sensing import leader_id
 from swarmfield.simulation import NonFiniteStateError, Simulation
 
 CHECKPOINT_DIR = ckpt.CHECKPOINT_DIR
@@ -211,6 +215,12 @@ def _record(
 ) -> None:
     model = sim.model
     band = band or _BandCache()
+    sp = model.sensing
+    center_est, leader = None, None
+    if sp is not None and sp.estimated and state.est is not None:
+        center_est = state.est[:, : model.dim]
+        k = leader_id(sp, state.ids, state.alive)
+        leader = None if k < 0 else k
     t = engine.time_of(model, state)
     ref = model.reference.at(t)
     cols = model.columns
@@ -232,7 +242,15 @@ def _record(
         group=state.group,
         group_distances=diag.distances,
         group_bands=band.groups(model),
+        center_est=center_est,
+        leader=leader,
     )
+
+
+def _estimated(sim: Simulation) -> bool:
+    """True when the run's robots estimate the centre (trajectory/ records the estimates)."""
+    sp = sim.model.sensing
+    return sp is not None and sp.estimated
 
 
 def _committed(out: Path, rec: Recorder) -> str:
@@ -294,7 +312,7 @@ def run(
         sc = load_scenario(scenario, overrides=overrides)
         sim = Simulation(sc)  # builds the model: every check runs before the disk is touched
         prepare_out_dir(out, force=force)
-        manifest = new_manifest()
+        manifest = new_manifest(center_est=_estimated(sim))
         atomic_write_json(out / MANIFEST, manifest)
         atomic_write_text(out / "scenario.toml", tomli_w.dumps(sim.scenario.to_dict()))
     sc = sim.scenario
@@ -305,6 +323,7 @@ def run(
         manifest=manifest,
         dim=sim.model.dim,
         group_names=sim.model.group_names,
+        center_est=_estimated(sim),
     )
     started = time.perf_counter()
     with _Stop() as stop:
@@ -470,5 +489,6 @@ def _resume(out: Path) -> tuple[Simulation, dict[str, Any]]:
         return sim, manifest
     (out / "metrics.json").unlink(missing_ok=True)
     if ck is None:
-        return sim, new_manifest()  # nothing committed yet: start over, same scenario
+        # Nothing committed yet: start over, same scenario.
+        return sim, new_manifest(center_est=_estimated(sim))
     return sim, manifest

@@ -9,6 +9,12 @@ names the newest checkpoint with its SHA-256; a checkpoint is removed only after
 is named there, so after a crash at any moment the manifest's checkpoint exists and matches
 its checksum.
 
+A run with sensing (:mod:`swarmfield.sensing`) adds ``est`` (N, 8: each robot's estimate of
+the centre, its velocity and the heading) and the history rings ``history`` (slots, N, 3) and
+``est_history`` (slots, N, 8) of what the robots broadcast, so that a run with noise, delay
+and loss resumes bit for bit (the noise and losses are functions of the step and the seed).
+They are required exactly when the scenario has ``[sensing]``.
+
 Checkpoints of format ``swarmfield-checkpoint/1`` (written before groups and 3D) hold no
 group, dimension or column names; they are restored for the scenarios they can describe (2D,
 one group: every robot in it, the columns checked by count) and refused for the others.
@@ -35,6 +41,8 @@ FORMAT = "swarmfield-checkpoint/2"
 LEGACY_FORMAT = "swarmfield-checkpoint/1"
 _KEYS_V1 = ("format", "step", "ids", "alive", "x", "next_id", "event_index", "rng")
 _KEYS = (*_KEYS_V1, "group", "dim", "columns", "groups")
+#: With sensing only: the estimates and the history rings (:class:`~swarmfield.engine.SwarmState`).
+SENSING_KEYS = ("est", "history", "est_history")
 
 
 class CheckpointError(ValueError):
@@ -48,8 +56,14 @@ def save(run_dir: str | Path, sim: Simulation) -> dict[str, Any]:
     s = sim.state
     name = f"{CHECKPOINT_DIR}/step-{s.step:012d}.npz"
     buf = io.BytesIO()
+    sensed = {
+        k: np.ascontiguousarray(getattr(s, k), dtype=np.float64)
+        for k in SENSING_KEYS
+        if getattr(s, k) is not None
+    }
     np.savez(
         buf,
+        **sensed,
         format=np.array(FORMAT),
         step=np.int64(s.step),
         ids=np.ascontiguousarray(s.ids, dtype=np.int64),
@@ -98,6 +112,9 @@ def _read(path: Path) -> dict[str, Any]:
                 out["dim"] = int(z["dim"])
                 out["columns"] = tuple(str(c) for c in z["columns"].reshape(-1))
                 out["groups"] = tuple(str(g) for g in z["groups"].reshape(-1))
+                for k in SENSING_KEYS:
+                    if k in z.files:
+                        out[k] = z[k].astype(np.float64)
             return out
     except CheckpointError:
         raise
@@ -141,6 +158,30 @@ def _check_fits(path: Path, c: dict[str, Any], sim: Simulation) -> None:
         raise CheckpointError(f"{path}: state of shape {x.shape} does not fit the scenario")
     if g.size and (g.min() < 0 or g.max() >= len(model.groups)):
         raise CheckpointError(f"{path}: group index {int(g.max())} out of range")
+    _check_sensing(path, c, sim)
+
+
+def _check_sensing(path: Path, c: dict[str, Any], sim: Simulation) -> None:
+    """The sensing arrays are there exactly when the scenario has ``[sensing]``, in the
+    shapes its state needs."""
+    sp = sim.model.sensing
+    have = [k for k in SENSING_KEYS if k in c]
+    if sp is None:
+        if have:
+            raise CheckpointError(
+                f"{path}: holds a sensing state ({have[0]}); the scenario has no [sensing]"
+            )
+        return
+    if len(have) < len(SENSING_KEYS):
+        raise CheckpointError(
+            f"{path}: holds no sensing state (est, history, est_history); the scenario has "
+            "[sensing], so it cannot be restored from it"
+        )
+    n = c["ids"].shape[0]
+    want = {"est": (n, 8), "history": (sp.slots, n, 3), "est_history": (sp.slots, n, 8)}
+    for k, shape in want.items():
+        if c[k].shape != shape:
+            raise CheckpointError(f"{path}: {k} of shape {c[k].shape}; sensing.delay needs {shape}")
 
 
 def load(run_dir: str | Path, entry: dict[str, Any], sim: Simulation) -> None:
@@ -168,6 +209,9 @@ def load(run_dir: str | Path, entry: dict[str, Any], sim: Simulation) -> None:
         next_id=c["next_id"],
         group=c["group"],
         dim=c["dim"],
+        est=c.get("est"),
+        history=c.get("history"),
+        est_history=c.get("est_history"),
     )
     sim.rng.bit_generator.state = rng_state
     sim.restore_events(c["event_index"])

@@ -13,10 +13,14 @@ chunk named in the manifest is complete and matches its checksum. Memory is boun
 chunk (``chunk_frames`` frames or ``chunk_rows`` rows, whichever comes first).
 
 The columns depend on the run: ``z`` (trajectory) and ``center_z``, ``attract_z`` (reference)
-in 3D runs only (:func:`trajectory_schema`, :func:`reference_schema`, :func:`groups_schema`).
-A run directory keeps the layout it was started with: one written before groups existed
-(manifest format ``swarmfield-run/1``: no ``group`` column, no ``groups/``) is continued in
-that layout by ``run --resume``.
+in 3D runs only (:func:`trajectory_schema`, :func:`reference_schema`, :func:`groups_schema`);
+``center_est_x``, ``center_est_y`` (+ ``center_est_z``: each robot's estimate of the formation
+centre) in runs whose centre is estimated (``sensing.center = "estimated"``); ``leader`` (the
+leader's id, null when there is none) in ``reference/``. The manifest's ``layout`` records
+which of these optional columns the run writes. A run directory keeps the layout it was
+started with: one written before groups existed (manifest format ``swarmfield-run/1``: no
+``group`` column, no ``groups/``) or before the decentralised columns (no ``layout``: no
+``leader``, no ``center_est_*``) is continued in that layout by ``run --resume``.
 
 Commit order of a chunk: trajectory file, reference file, groups file, checkpoint, manifest
 (the commit point), then the previous checkpoint is removed. A crash before the manifest is
@@ -59,10 +63,11 @@ def _f(name: str, unit: str | None = None) -> pa.Field:
     return pa.field(name, pa.float64(), metadata=None if unit is None else {"unit": unit})
 
 
-def trajectory_schema(dim: int = 2, *, groups: bool = True) -> pa.Schema:
+def trajectory_schema(dim: int = 2, *, groups: bool = True, center_est: bool = False) -> pa.Schema:
     """Columns of ``trajectory/``: t, robot, x, y (+ z in 3D), heading, speed, alive, nearest,
     clearance (+ group: the robot's group name; absent only in runs of format
-    ``swarmfield-run/1``)."""
+    ``swarmfield-run/1``) (+ with ``center_est``: center_est_x, center_est_y (+ center_est_z),
+    the robot's estimate of the formation centre, ft)."""
     fields = [_f("t", "s"), pa.field("robot", pa.int64()), _f("x", "ft"), _f("y", "ft")]
     if dim == 3:
         fields.append(_f("z", "ft"))
@@ -77,6 +82,8 @@ def trajectory_schema(dim: int = 2, *, groups: bool = True) -> pa.Schema:
     ]
     if groups:
         fields.append(pa.field("group", pa.string()))
+    if center_est:
+        fields += [_f(f"center_est_{a}", "ft") for a in "xyz"[:dim]]
     return pa.schema(fields)
 
 
@@ -98,10 +105,12 @@ BAND_FIELDS_3D = (
 )
 
 
-def reference_schema(dim: int = 2) -> pa.Schema:
+def reference_schema(dim: int = 2, *, leader: bool = False) -> pa.Schema:
     """Columns of ``reference/``: t, the centre (+ center_z in 3D), heading, the attractive
     point (+ attract_z), the first group's avoidance distance, the live robots and the first
-    group's formation in force (:data:`BAND_FIELDS`)."""
+    group's formation in force (:data:`BAND_FIELDS`) (+ with ``leader``: the id of the robot
+    that knows the reference, the one in force for the step from that instant; null without an
+    estimated centre or once no leader is left)."""
     fields = [_f("t", "s"), _f("center_x", "ft"), _f("center_y", "ft")]
     if dim == 3:
         fields.append(_f("center_z", "ft"))
@@ -109,6 +118,8 @@ def reference_schema(dim: int = 2) -> pa.Schema:
     if dim == 3:
         fields.append(_f("attract_z", "ft"))
     fields += [_f("avoid_distance", "ft"), pa.field("alive_count", pa.int64()), *BAND_FIELDS]
+    if leader:
+        fields.append(pa.field("leader", pa.int64()))
     return pa.schema(fields)
 
 
@@ -176,8 +187,10 @@ def _check_names(p: Path, m: dict[str, Any]) -> None:
         raise ManifestError(f"{p}: names checkpoint {ck_file!r}, not one of this run")
 
 
-def new_manifest() -> dict[str, Any]:
-    """An empty manifest."""
+def new_manifest(*, center_est: bool = False) -> dict[str, Any]:
+    """An empty manifest; its ``layout`` names the optional columns the run writes
+    (``leader`` in reference/, always; ``center_est`` in trajectory/ when the centre is
+    estimated)."""
     return {
         "format": FORMAT,
         "complete": False,
@@ -185,7 +198,16 @@ def new_manifest() -> dict[str, Any]:
         "last_step": None,
         "datasets": {name: [] for name in DATASETS},
         "checkpoint": None,
+        "layout": {"leader": True, "center_est": bool(center_est)},
     }
+
+
+def layout(manifest: dict[str, Any]) -> dict[str, bool]:
+    """The optional columns a run writes: ``leader`` (reference/) and ``center_est``
+    (trajectory/). A manifest written before they existed (no ``layout``) has neither."""
+    got = manifest.get("layout")
+    got = got if isinstance(got, dict) else {}
+    return {k: bool(got.get(k, False)) for k in ("leader", "center_est")}
 
 
 def is_legacy(manifest: dict[str, Any]) -> bool:
@@ -221,6 +243,8 @@ class Recorder:
         format decides the layout (:func:`is_legacy`).
     dim : 2 or 3 (3D adds ``z``, ``center_z``, ``attract_z`` and the 3D band columns).
     group_names : the groups' names; a robot's ``group`` in :meth:`frame` indexes them.
+    center_est : the run's centre is estimated: trajectory/ holds each robot's estimate
+        (``center_est_*``). A continued manifest's ``layout`` decides instead (:func:`layout`).
     """
 
     def __init__(
@@ -233,12 +257,13 @@ class Recorder:
         manifest: dict[str, Any] | None = None,
         dim: int = 2,
         group_names: tuple[str, ...] | list[str] = ("default",),
+        center_est: bool = False,
     ) -> None:
         self.run_dir = Path(run_dir)
         self.chunk_frames = chunk_frames
         self.chunk_rows = chunk_rows
         self._checkpoint = checkpoint
-        self.manifest = manifest if manifest is not None else new_manifest()
+        self.manifest = manifest if manifest is not None else new_manifest(center_est=center_est)
         self.dim = int(dim)
         self.group_names = tuple(str(g) for g in group_names)
         self.legacy = is_legacy(self.manifest)
@@ -247,9 +272,12 @@ class Recorder:
                 f"a run of format {LEGACY_FORMAT} holds one 2D group; this one has "
                 f"{len(self.group_names)} groups in {self.dim}D"
             )
+        self.layout = layout(self.manifest)
         self.schemas = {
-            "trajectory": trajectory_schema(self.dim, groups=not self.legacy),
-            "reference": reference_schema(self.dim),
+            "trajectory": trajectory_schema(
+                self.dim, groups=not self.legacy, center_est=self.layout["center_est"]
+            ),
+            "reference": reference_schema(self.dim, leader=self.layout["leader"]),
         }
         if not self.legacy:
             self.schemas["groups"] = groups_schema(self.dim)
@@ -296,6 +324,8 @@ class Recorder:
         group: np.ndarray | None = None,
         group_distances: np.ndarray | None = None,
         group_bands: list[dict[str, Any]] | None = None,
+        center_est: np.ndarray | None = None,
+        leader: int | None = None,
     ) -> None:
         """Record one instant (copies what it keeps). Commits a chunk when one is full.
 
@@ -307,7 +337,9 @@ class Recorder:
         avoidance distance D (ft) and ``group_bands`` each group's formation columns (the
         names of :data:`BAND_FIELDS` and, in 3D, :data:`BAND_FIELDS_3D`; missing ones are
         NaN). ``nearest`` and ``clearance`` are stored as null where they are not finite (no
-        neighbour within the cut-off, no obstacle)."""
+        neighbour within the cut-off, no obstacle). ``center_est`` (N, dim) ft is each robot's
+        estimate of the centre (stored when the layout has ``center_est``; NaN when not
+        given), ``leader`` the leader's id (null when None)."""
         if not self.wants(step):
             raise ValueError(f"frame at step {step} is not after step {self._last_step}")
         n = ids.shape[0]
@@ -329,6 +361,12 @@ class Recorder:
         }
         if self.dim == 3:
             rows["z"] = p[:, 2].astype(np.float64, copy=True)
+        if self.layout["center_est"]:
+            est = np.full((n, self.dim), np.nan) if center_est is None else np.asarray(center_est)
+            if est.shape != (n, self.dim):
+                raise ValueError(f"center_est of shape {est.shape}, expected ({n}, {self.dim})")
+            for k, a in enumerate("xyz"[: self.dim]):
+                rows[f"center_est_{a}"] = est[:, k].astype(np.float64, copy=True)
         self._traj.append(rows)
         nan3 = (np.nan,) * self.dim
         a = nan3 if attract is None else tuple(float(v) for v in np.asarray(attract)[: self.dim])
@@ -350,6 +388,8 @@ class Recorder:
         }
         if self.dim == 3:
             ref["center_z"], ref["attract_z"] = c[2], a[2]
+        if self.layout["leader"]:
+            ref["leader"] = None if leader is None else int(leader)
         self._ref.append(ref)
         if not self.legacy:
             self._group_rows(t, alive, g, group_distances, group_bands)

@@ -7,7 +7,9 @@ clearance without obstacles) say so instead of drawing nothing. A formation that
 fixed point gets :data:`CIRCLING_PANELS`: the path-tracking panels (cross/along track, long
 axis against the path) are replaced by the ring radius against r* and the angular gaps. A 3D
 ring replaces the shape panel by its distance from the plane; a shell replaces the gap
-panels by its nearest-neighbour distances (:func:`panels_for`). With several groups, the
+panels by its nearest-neighbour distances; a run whose centre is estimated replaces the speed
+panel by the robots' centre-estimate errors, on a log scale (:func:`panels_for`). With several
+groups, the
 formation and spacing panels add each group's band error and separation, dashed in the
 group's colour.
 """
@@ -83,6 +85,12 @@ CENTROID_PANEL = (
     "ft",
     (("centroid_offset_ft", "centroid to centre"), ("vertical_offset_ft", "mean height")),
 )
+#: An estimated centre: how far the robots' estimates are from the true centre (log scale).
+ESTIMATE_PANEL = (
+    "centre estimate error",
+    "ft",
+    (("center_estimate_error_max_ft", "max"), ("center_estimate_error_mean_ft", "mean")),
+)
 #: The panels of a formation circling a fixed point (no path to track).
 CIRCLING_PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
     PANELS[0],
@@ -112,7 +120,8 @@ def panels_for(series: pd.DataFrame, path: bool = True) -> tuple:
     """The panels for ``series``: :data:`PANELS` (``path``) or :data:`CIRCLING_PANELS`; a 3D
     ring's :data:`PLANE_PANEL` replaces the shape panel; a shell's :data:`NN_CV_PANEL`,
     :data:`NN_PANEL` and :data:`CENTROID_PANEL` replace the gap-uniformity, angular-gap (or
-    long-axis) and shape panels, which mean nothing on a surface."""
+    long-axis) and shape panels, which mean nothing on a surface; an estimated centre's
+    :data:`ESTIMATE_PANEL` replaces the speed panel."""
     panels = list(PANELS if path else CIRCLING_PANELS)
     titles = [p[0] for p in panels]
     if "plane_offset_max_ft" in series:
@@ -123,6 +132,8 @@ def panels_for(series: pd.DataFrame, path: bool = True) -> tuple:
         panels[titles.index(gaps)] = NN_PANEL
         if "plane_offset_max_ft" not in series:
             panels[titles.index("shape")] = CENTROID_PANEL
+    if "center_estimate_error_max_ft" in series:
+        panels[titles.index("speed")] = ESTIMATE_PANEL
     return tuple(panels)
 
 
@@ -211,6 +222,8 @@ def plot_metrics(
     out = SeriesPlot(fig, axs)
     for ax, (name, unit, cols) in zip(axs, panels, strict=True):
         r = plot_metric(series, cols, events=events, ax=ax, title=name, ylabel=unit)
+        if name == ESTIMATE_PANEL[0] and r.lines:
+            ax.set_yscale("log", nonpositive="mask")
         out.lines.extend(r.lines)
         out.event_lines.extend(r.markers)
     if "band_tol_ft" in series and np.isfinite(series["band_tol_ft"].to_numpy(float)).any():
