@@ -11,6 +11,7 @@ import numba
 import numpy as np
 import pytest
 
+from swarmfield import compiled
 from swarmfield.record.recorder import committed_files, content_hash, read_manifest
 from swarmfield.run import run
 from swarmfield.simulation import Simulation
@@ -57,6 +58,46 @@ def test_the_content_hash_sees_the_seed_and_not_the_chunking(tmp_path):
     assert content_hash(other_seed.run_dir) != content_hash(base)
 
 
+pytestmark = pytest.mark.filterwarnings("ignore::swarmfield.FeasibilityWarning")
+
+MIXED_3D = {
+    "name": "determinism-3d",
+    "dim": 3,
+    "duration": 1.0,
+    "dt": 0.01,
+    "record_every": 0.05,
+    "seed": 5,
+    "swarm": {
+        "groups": [
+            {"name": "low", "count": 6, "vehicle": "uav",
+             "spawn": {"kind": "uniform_ball", "center": [0.0, 0.0, 0.0], "radius": 12.0}},
+            {"name": "high", "count": 5, "vehicle": "point",
+             "spawn": {"kind": "uniform_ball", "center": [0.0, 0.0, 5.0], "radius": 12.0},
+             "formation": {"d_c": 14.0}},
+        ]
+    },
+    "formation": {"center": [0.0, 0.0, 0.0], "plane_normal": [0.0, 0.5, 0.8660254037844386]},
+    "avoidance": {"distance": "auto"},
+    "record": {"chunk_frames": 5},
+    "events": [
+        {"at": 0.3, "remove_group": "high"},
+        {"at": 0.5, "add": {"group": "high", "count": 3,
+                            "spawn": {"kind": "uniform_ball", "center": [0.0, 0.0, 0.0],
+                                      "radius": 4.0}}},
+        {"at": 0.7, "scatter": {"radius": 2.0}},
+    ],
+}  # fmt: skip
+
+
+def test_mixed_3d_runs_with_group_events_write_identical_files(tmp_path):
+    a = run(MIXED_3D, tmp_path / "a", plots=False).run_dir
+    b = run(MIXED_3D, tmp_path / "b", plots=False).run_dir
+    assert _files(a) == _files(b)
+    assert content_hash(a) == content_hash(b)
+    other = run({**MIXED_3D, "seed": 6}, tmp_path / "c", plots=False).run_dir
+    assert content_hash(other) != content_hash(a)
+
+
 def _cell_list_state(threads: int) -> np.ndarray:
     numba.set_num_threads(threads)
     sim = Simulation(
@@ -71,7 +112,8 @@ def _cell_list_state(threads: int) -> np.ndarray:
     return sim.state.x.copy()
 
 
-def test_cell_list_is_bitwise_the_same_with_any_thread_count():
+def test_cell_list_is_bitwise_the_same_with_any_thread_count(monkeypatch):
+    monkeypatch.setattr(compiled, "PARALLEL_MIN", 1)  # the threaded driver for 400 robots
     most = numba.config.NUMBA_NUM_THREADS
     try:
         one = _cell_list_state(1)

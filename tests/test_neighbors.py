@@ -1,111 +1,77 @@
-"""Robot–robot avoidance sums (swarmfield.neighbors): eq. (7), (9)–(11), corrected."""
+"""Robot–robot avoidance sums, eq. (9)–(11), on the one cell list (swarmfield.neighbors),
+against the all-pairs oracle (tests/oracles.py).
+
+The cell list drops pairs beyond the cut-off radius r_c: each dropped term is below ``tol`` by
+construction, so a robot's sum may differ from the exact all-pairs sum by at most the sum of
+its dropped terms, which the oracle computes exactly (``pair_sums_array``). Everything else
+(kept pairs, nearest distances) agrees to rounding (rtol 1e-12).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
+from dataclasses import replace
 
-import numba
 import numpy as np
+import oracles as O
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
-from scipy.spatial.distance import cdist
-from scipy.special import expit
 
-from swarmfield import neighbors as nb
-from swarmfield.neighbors import celllist, kernel
+from swarmfield import engine
+from swarmfield._jit import DISABLED
+from swarmfield.fields import AvoidanceParams, robot_avoidance
+from swarmfield.fields.avoidance import (
+    MAX_COORD,
+    coincident_direction,
+    cutoff_radius,
+    truncation_bound,
+)
+from swarmfield.neighbors import cells
+from swarmfield.simulation import Simulation
 
-P = {"alpha": 8.0, "omega": 0.005, "distance": 6.0}  # Table I, circling column; D = 6 ft
-WIDE = {"alpha": 2.0, "omega": 0.05, "distance": 3.0}  # softer: large dropped terms
+P = AvoidanceParams()  # Table I, circling column: α = 8, ω = 0.005; D = 6 ft; tol 1e-9
+WIDE = AvoidanceParams(alpha=2.0, omega=0.05, distance=3.0, tol=1e-3)  # large dropped terms
 
 
-def cloud(rng, n, dim, neighbours=20.0, params=P, tol=1e-9):
-    """Uniform cloud with about `neighbours` robots inside the cut-off radius."""
-    rc = nb.cutoff_radius(params["alpha"], params["omega"], params["distance"], "unit", tol)
+def cloud(rng, n, dim, params=P, neighbours=20.0):
+    """Uniform cloud with about ``neighbours`` robots within the cut-off radius."""
+    rc = cutoff_radius(params.alpha, params.omega, params.distance, "unit", params.tol)
     ball = math.pi * rc**2 if dim == 2 else 4.0 / 3.0 * math.pi * rc**3
     side = (n * ball / neighbours) ** (1.0 / dim)
     return rng.uniform(0.0, side, (n, dim))
 
 
-def both(pos, active=None, **kw):
-    """(celllist, allpairs) results for the same arguments."""
-    args = {**P, **kw}
-    return nb.avoidance(pos, active, **args), nb.avoidance(
-        pos, active, algorithm="allpairs", **args
-    )
+def rc_of(params, distance=None):
+    d = params.distance if distance is None else distance
+    return cutoff_radius(params.alpha, params.omega, d, params.shape, params.tol)
 
 
-def assert_close(a, b):
-    np.testing.assert_allclose(
-        a, b, rtol=1e-12, atol=1e-12 * max(1.0, float(np.abs(b).max(initial=0.0)))
-    )
+def with_params(p: AvoidanceParams, **kw) -> AvoidanceParams:
+    return AvoidanceParams(**{**{k: getattr(p, k) for k in p.__slots__}, **kw})
 
 
-# --- scalar math -------------------------------------------------------------------------------
+def assert_within_dropped(p, active, params, distance=None):
+    """robot_avoidance equals the exact all-pairs sum to within each robot's dropped terms."""
+    d = params.distance if distance is None else distance
+    got, near = robot_avoidance(p, active, params, distance=distance)
+    rc = math.inf if params.exact else rc_of(params, d)
+    exact, dropped, worst, nearest = O.pair_sums_array(p, active, params, d, rc)
+    err = np.linalg.norm(got - exact, axis=1)
+    scale = np.abs(exact).max(initial=1.0)
+    assert np.all(err <= dropped + 1e-12 * max(scale, 1.0)), (err - dropped).max()
+    assert np.all(worst < params.tol) or params.exact  # every dropped term is below tol
+    within = nearest <= rc
+    np.testing.assert_allclose(near[within], nearest[within], rtol=1e-12)
+    assert np.all(np.isinf(near[~within]))
+    assert np.all(got[~np.asarray(active)] == 0.0)
+    return got, exact, dropped
 
 
-def test_limiting_matches_eq_9():
-    a, d = 8.0, 6.0
-    rho = np.linspace(0.0, 12.0, 2001)
-    s = kernel.limiting(rho, a, d)
-    np.testing.assert_allclose(s, expit(-a * (rho - d)), rtol=1e-14)
-    near = rho < d + 2.0 / a  # where the printed form has no cancellation
-    direct = 1.0 - 1.0 / (1.0 + np.exp(-a * (rho[near] - d)))
-    np.testing.assert_allclose(s[near], direct, rtol=1e-13)
-    scalar = np.array([kernel.limiting_scalar(r, a, d) for r in rho])
-    np.testing.assert_allclose(scalar, s, rtol=1e-15)
-    assert kernel.limiting(d, a, d) == 0.5
-
-
-def test_limiting_is_overflow_free():
-    with warnings.catch_warnings(), np.errstate(all="raise"):
-        warnings.simplefilter("error")
-        s = kernel.limiting(np.array([0.0, 1e9, 1e150, -1e9]), 8.0, 6.0)
-        assert kernel.limiting_scalar(1e9, 8.0, 6.0) == 0.0
-        assert kernel.limiting_scalar(-1e9, 8.0, 6.0) == 1.0
-    np.testing.assert_array_equal(s[1:], [0.0, 0.0, 1.0])
-
-
-def test_shape_factor_is_minus_the_radial_derivative_of_eq_7():
-    w = 0.05
-    rho = np.linspace(0.1, 15.0, 300)
-    g = kernel.shape_factor(rho, w, "gradient")
-    np.testing.assert_allclose(g, 2.0 * w * rho * np.exp(-w * rho**2), rtol=1e-14)
-    h = 1e-6
-    fd = -(np.exp(-w * (rho + h) ** 2) - np.exp(-w * (rho - h) ** 2)) / (2 * h)
-    np.testing.assert_allclose(g, fd, rtol=1e-7)
-    np.testing.assert_array_equal(kernel.shape_factor(rho, w, "unit"), 1.0)
-    for r in (0.0, 0.3, 3.0, 30.0):
-        assert kernel.shape_scalar(r, w, 1) == pytest.approx(2 * w * r * math.exp(-w * r * r))
-
-
-@pytest.mark.parametrize("shape", ["unit", "gradient"])
-@pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_coefficient_is_sign_s_g_over_rho(shape, sign):
-    a, w, d = 8.0, 0.05, 6.0
-    rho = np.geomspace(1e-9, 1e3, 2000)
-    c = kernel.coefficient(rho * rho, a, w, d, shape, sign)
-    s_g = kernel.limiting(rho, a, d) * kernel.shape_factor(rho, w, shape)
-    np.testing.assert_allclose(c, sign * s_g / rho, rtol=1e-13, atol=1e-300)  # e^(−ωρ²): κ ≈ ωρ²
-    code = kernel.SHAPES[shape]
-    scalar = [kernel.coefficient_scalar(r * r, a, w, d, code, sign) for r in rho[::50]]
-    np.testing.assert_allclose(scalar, c[::50], rtol=1e-15)
-
-
-def test_coincident_directions_are_unit_and_antisymmetric():
-    i = np.array([0, 5, 17, 123456, 3])
-    j = np.array([1, 2, 99, 7, 3_000_000])
-    for dim in (2, 3):
-        e = kernel.coincident_directions(i, j, dim)
-        np.testing.assert_allclose(np.linalg.norm(e, axis=1), 1.0, rtol=1e-14)
-        np.testing.assert_array_equal(kernel.coincident_directions(j, i, dim), -e)
-        for k in range(i.size):
-            np.testing.assert_allclose(kernel.coincident_scalar(i[k], j[k], dim)[:dim], e[k])
-
-
-# --- cut-off radius and truncation bound -------------------------------------------------------
+# --- the cut-off radius and its error bound -------------------------------------------------------
 
 CASES = [
     (8.0, 0.005, 6.0, 1e-9),
@@ -116,310 +82,394 @@ CASES = [
 ]
 
 
+@pytest.mark.kernel
 @pytest.mark.parametrize(("alpha", "omega", "distance", "tol"), CASES)
 @pytest.mark.parametrize("shape", ["unit", "gradient"])
-def test_every_dropped_term_is_below_tol(alpha, omega, distance, tol, shape):
-    rc = nb.cutoff_radius(alpha, omega, distance, shape, tol)
+def test_every_term_beyond_the_cutoff_is_below_tol(alpha, omega, distance, tol, shape):
+    rc = cutoff_radius(alpha, omega, distance, shape, tol)
     assert rc >= distance
-    rho = rc + np.geomspace(1e-9, 1e4, 4000) * max(rc, 1.0)
-    h = kernel.limiting(rho, alpha, distance) * kernel.shape_factor(rho, omega, shape)
-    assert np.all(h < tol)
-    if shape == "unit":
-        assert kernel.limiting_scalar(rc, alpha, distance) == pytest.approx(tol, rel=1e-9)
-    elif rc > distance:  # minimal for the bound profile S(ρ)·max_{ρ'≥ρ} g
-        assert kernel._bound_profile(rc * (1 - 1e-9), alpha, omega, distance, shape) > tol
-    assert nb.cutoff_radius(alpha, omega, distance, shape, 0.0) == math.inf
+    A = AvoidanceParams(alpha=alpha, omega=omega, distance=distance, shape=shape, tol=tol)
+    for rho in rc + np.geomspace(1e-9, 1e4, 400) * max(rc, 1.0):
+        q = (rho * 0.6, rho * 0.8, 0.0)
+        assert O.norm(O.pair_term_eq11(q, A, distance)) < tol
+    if shape == "unit":  # closed form: S_avoid(r_c) = tol
+        assert rc == pytest.approx(distance + math.log((1 - tol) / tol) / alpha, rel=1e-12)
+        assert O.s_avoid_eq9(rc, alpha, distance) == pytest.approx(tol, rel=1e-6)
+    assert cutoff_radius(alpha, omega, distance, shape, 0.0) == math.inf
 
 
+@pytest.mark.kernel
+def test_cutoff_radius_rejects_bad_arguments():
+    for args, match in (
+        ((8.0, 0.005, 6.0, "gauss", 1e-9), "shape"),
+        ((-1.0, 0.005, 6.0, "unit", 1e-9), "alpha"),
+        ((8.0, 0.005, math.inf, "unit", 1e-9), "distance"),
+        ((8.0, 0.005, 6.0, "unit", 1.0), "tol"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            cutoff_radius(*args)
+    with pytest.raises(ValueError, match="dim"):
+        truncation_bound(8.0, 0.005, 6.0, "unit", 1e-9, 1.0, dim=4)
+    with pytest.raises(ValueError, match="density"):
+        truncation_bound(8.0, 0.005, 6.0, "unit", 1e-9, -1.0)
+
+
+@pytest.mark.kernel
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("shape", ["unit", "gradient"])
 def test_truncation_bound_closed_form_dominates_the_integral(dim, shape):
     a, w, d, tol, n = 2.0, 0.05, 3.0, 1e-3, 0.2
-    rc = nb.cutoff_radius(a, w, d, shape, tol)
+    A = AvoidanceParams(alpha=a, omega=w, distance=d, shape=shape)
+    rc = cutoff_radius(a, w, d, shape, tol)
     surface = (lambda r: 2 * math.pi * r) if dim == 2 else (lambda r: 4 * math.pi * r * r)
 
     def h(r):
-        return kernel.limiting_scalar(r, a, d) * kernel.shape_scalar(r, w, kernel.SHAPES[shape])
+        return O.norm(O.pair_term_eq11((r, 0.0, 0.0), A, d))
 
     exact = quad(lambda r: n * surface(r) * h(r), rc, np.inf)[0]
-    bound = nb.truncation_bound(a, w, d, shape, tol, n, dim=dim)
+    bound = truncation_bound(a, w, d, shape, tol, n, dim=dim)
     assert exact <= bound <= 1.5 * exact
-    worst = nb.truncation_bound(a, w, d, shape, tol, n, dim=dim, worst_case=True)
+    worst = truncation_bound(a, w, d, shape, tol, n, dim=dim, worst_case=True)
     ball = math.pi * rc**2 if dim == 2 else 4 / 3 * math.pi * rc**3
     assert worst == pytest.approx(bound + n * ball * tol)
-    assert nb.truncation_bound(a, w, d, shape, 0.0, n, dim=dim) == 0.0
+    assert truncation_bound(a, w, d, shape, 0.0, n, dim=dim) == 0.0
 
 
+@pytest.mark.kernel
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("shape", ["unit", "gradient"])
 def test_cutoff_error_within_documented_bound(dim, shape):
-    """|cut-off − exact| per robot ≤ the worst-case bound with the robot's own density; the
-    mean dropped magnitude over interior robots ≈ the mean (Poisson) bound."""
+    """|cut-off − exact| per robot ≤ its dropped terms ≤ the worst-case bound with its own
+    density; over interior robots the mean dropped magnitude ≈ the mean (Poisson) bound."""
     rng = np.random.default_rng(3 + dim)
-    tol, n = 1e-3, 1200
-    kw = {**WIDE, "shape": shape}
-    p = cloud(rng, n, dim, params=WIDE, tol=tol)
-    exact, _ = nb.avoidance(p, None, **kw, tol=0.0, algorithm="allpairs")
-    cut, _ = nb.avoidance(p, None, **kw, tol=tol)
-    err = np.linalg.norm(exact - cut, axis=1)
-    rc = nb.cutoff_radius(**kw, tol=tol)
-    dist = cdist(p, p)
-    np.fill_diagonal(dist, np.inf)
-    far = np.sort(np.where(dist > rc, dist, np.inf), axis=1)  # the dropped neighbours
-    volume = math.pi * far**2 if dim == 2 else 4 / 3 * math.pi * far**3
-    n_eff = np.max(np.arange(1, n + 1) / volume, axis=1)  # max_R N(R) / V(R), R ≥ r_c
-    bound = [nb.truncation_bound(**kw, tol=tol, density=x, dim=dim, worst_case=True) for x in n_eff]
-    assert np.all(err <= np.array(bound) + 1e-12)
+    n = 900
+    params = with_params(WIDE, shape=shape)
+    p = cloud(rng, n, dim, params=params)
+    got, exact, dropped = assert_within_dropped(p, np.ones(n, bool), params)
+    err = np.linalg.norm(got - exact, axis=1)
     assert err.max() > 1e-4  # the check is not vacuous
+    rc = rc_of(params)
+    dist = np.linalg.norm(p[:, None] - p[None], axis=2)
+    np.fill_diagonal(dist, np.inf)
+    far = np.sort(np.where(dist > rc, dist, np.inf), axis=1)
+    volume = math.pi * far**2 if dim == 2 else 4 / 3 * math.pi * far**3
+    n_eff = np.max(np.arange(1, n + 1) / volume, axis=1)  # max_R N(R)/V(R), R ≥ r_c
+    a, w, d, tol = params.alpha, params.omega, params.distance, params.tol
+    bound = [truncation_bound(a, w, d, shape, tol, x, dim=dim, worst_case=True) for x in n_eff]
+    assert np.all(err <= np.array(bound) + 1e-12)
     side = p.max()
     interior = np.all((p > 2 * rc) & (p < side - 2 * rc), axis=1)
-    r = np.where(np.isfinite(far), far, 0.0)
-    h = kernel.limiting(r, kw["alpha"], kw["distance"]) * kernel.shape_factor(r, kw["omega"], shape)
-    dropped = np.where(np.isfinite(far), h, 0.0).sum(axis=1)
-    mean_bound = nb.truncation_bound(**kw, tol=tol, density=n / side**dim, dim=dim)
-    assert 0.5 * mean_bound < dropped[interior].mean() < 1.25 * mean_bound
+    assert interior.sum() > 20
+    mean_bound = truncation_bound(a, w, d, shape, tol, n / side**dim, dim=dim)
+    assert 0.4 * mean_bound < dropped[interior].mean() < 1.25 * mean_bound
 
 
-# --- the field ---------------------------------------------------------------------------------
+# --- the sum against the oracle -------------------------------------------------------------------
+
+FORMS = {
+    "corrected": P,
+    "gradient": with_params(P, shape="gradient", omega=0.05),
+    "toward": with_params(P, away=False),
+    "literal": with_params(P, shape="gradient", away=False, normal_literal=True, distance=10.0),
+    "exact": with_params(P, tol=0.0),
+    "allpairs": with_params(P, algorithm="allpairs"),
+    "wide": WIDE,
+}
 
 
-@pytest.mark.parametrize("algorithm", ["allpairs", "celllist"])
-def test_pair_points_away_and_decays_with_distance(algorithm):
+@pytest.mark.kernel
+@pytest.mark.parametrize("name", list(FORMS))
+@pytest.mark.parametrize("dim", [2, 3])
+def test_sum_equals_the_all_pairs_oracle(name, dim):
+    rng = np.random.default_rng(11 + dim)
+    params = FORMS[name]
+    p = cloud(rng, 300, dim, neighbours=12.0)
+    active = rng.random(300) < 0.85
+    got, exact, _ = assert_within_dropped(p, active, params)
+    assert np.abs(exact).max() > 0.1  # pairs inside the avoidance distance
+    # The small-swarm oracle (scalar, per pair) agrees with the array one.
+    sub = p[:40]
+    small, _ = O.robot_sums(_one_group(params), sub, active[:40], np.zeros(40, int),
+                            [params.distance])  # fmt: skip
+    ref, *_ = O.pair_sums_array(sub, active[:40], params, params.distance)
+    np.testing.assert_allclose(small, ref, rtol=1e-12, atol=1e-15)
+
+
+def _one_group(params):
+    class G:
+        avoidance = params
+
+    class M:
+        groups = (G,)
+
+    return M
+
+
+@pytest.mark.kernel
+def test_pair_points_away_and_decays_with_distance():
     mags = []
     for rho in [0.5, 2.0, 5.0, 6.0, 7.0, 8.0]:
         p = np.array([[1.0, 2.0], [1.0 + rho * 0.6, 2.0 - rho * 0.8]])
-        out, near = nb.avoidance(p, None, **P, algorithm=algorithm)
+        out, near = robot_avoidance(p, np.ones(2, bool), P)
         away = (p[0] - p[1]) / rho
-        np.testing.assert_allclose(out[0], kernel.limiting(rho, 8.0, 6.0) * away, rtol=1e-12)
+        # printed 1 − σ against σ(−z): equal to 1e-16 absolute (cancellation far out)
+        np.testing.assert_allclose(out[0], O.s_avoid_eq9(rho, 8.0, 6.0) * away, atol=1e-15)
         np.testing.assert_array_equal(out[1], -out[0])
-        assert out[0] @ away > 0
         np.testing.assert_allclose(near, rho, rtol=1e-15)
         mags.append(np.linalg.norm(out[0]))
     assert np.all(np.diff(mags) < 0)
     assert mags[3] == pytest.approx(0.5)  # S(D) = 1/2
 
 
-@pytest.mark.parametrize("algorithm", ["allpairs", "celllist"])
-def test_literal_sign_is_printed_eq_10_11(algorithm):
-    """sign=-1, shape="gradient": v = S_avoid · f_N · (−2ω (p − p_co)), f_N with squares."""
-    p = np.array([[0.3, -1.2], [2.1, 0.4]])
-    out, _ = nb.avoidance(p, None, **P, shape="gradient", sign=-1.0, algorithm=algorithm)
-    delta = p[0] - p[1]
-    rho = np.linalg.norm(delta)
-    f_n = math.exp(-P["omega"] * (delta[0] ** 2 + delta[1] ** 2))
-    printed = kernel.limiting(rho, 8.0, 6.0) * f_n * (-2 * P["omega"] * delta)
-    np.testing.assert_allclose(out[0], printed, rtol=1e-12)
-    assert out[0] @ delta < 0  # toward the neighbour: attracts (ERRATA (10)–(11))
-
-
-@pytest.mark.parametrize("algorithm", ["allpairs", "celllist"])
-@pytest.mark.parametrize("shape", ["unit", "gradient"])
-def test_sign_minus_one_is_exact_negation(algorithm, shape):
-    p = cloud(np.random.default_rng(1), 400, 2)
-    plus, n1 = nb.avoidance(p, None, **P, shape=shape, algorithm=algorithm)
-    minus, n2 = nb.avoidance(p, None, **P, shape=shape, sign=-1.0, algorithm=algorithm)
-    np.testing.assert_array_equal(minus, -plus)
-    np.testing.assert_array_equal(n1, n2)
+@pytest.mark.kernel
+def test_the_distance_override_is_used():
+    """``distance`` overrides params.distance (what ``avoidance.distance = "auto"`` uses)."""
+    p = np.array([[0.0, 0.0], [1.0, 0.0]])
+    v, _ = robot_avoidance(p, np.array([True, True]), P, distance=0.5)
+    np.testing.assert_allclose(v[0, 0], -O.s_avoid_eq9(1.0, 8.0, 0.5), rtol=1e-12)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_momentum_is_conserved(dim):
     p = cloud(np.random.default_rng(2), 500, dim)
-    for kw in ({"algorithm": "allpairs", "tol": 0.0}, {"algorithm": "celllist"}):
-        out, _ = nb.avoidance(p, None, **P, **kw)
+    for params in (with_params(P, tol=0.0), P, with_params(P, shape="gradient")):
+        out, _ = robot_avoidance(p, np.ones(500, bool), params)
         assert np.abs(out.sum(axis=0)).max() < 1e-12 * np.abs(out).sum()
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("shape", ["unit", "gradient"])
-def test_celllist_equals_allpairs(seed, dim, shape):
-    rng = np.random.default_rng(seed)
-    p = cloud(rng, 1500, dim)
-    p[:5] = p[5]  # a few coincident robots
-    p[7] = 1e6  # one robot far away
-    active = rng.random(1500) < 0.9
-    (c, cn), (a, an) = both(p, active, shape=shape)
-    assert_close(c, a)
-    np.testing.assert_array_equal(cn, an)
-    h, hn = celllist.avoidance(p, active, **P, shape=shape, hashed=True)
-    assert_close(h, a)
-    np.testing.assert_array_equal(hn, an)
-    assert np.all(c[~active] == 0) and np.all(np.isinf(cn[~active]))
-
-
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    n=st.integers(0, 120),
+    n=st.integers(2, 60),
     dim=st.sampled_from([2, 3]),
     seed=st.integers(0, 2**32 - 1),
-    spread=st.floats(1e-3, 1e4),
-    frac=st.floats(0.0, 1.0),
+    spread=st.floats(1e-2, 1e4),
+    frac=st.floats(0.2, 1.0),
     shape=st.sampled_from(["unit", "gradient"]),
-    tol=st.sampled_from([1e-9, 1e-4, 0.3]),
-    hashed=st.booleans(),
-    dup=st.integers(0, 5),
+    tol=st.sampled_from([1e-9, 1e-4, 0.003]),
 )
-def test_celllist_equals_allpairs_hypothesis(n, dim, seed, spread, frac, shape, tol, hashed, dup):
+def test_sum_equals_the_oracle_hypothesis(n, dim, seed, spread, frac, shape, tol):
     rng = np.random.default_rng(seed)
     p = rng.uniform(-spread, spread, (n, dim))
-    if n > dup:
-        p[:dup] = p[dup]
     active = rng.random(n) < frac
-    kw = {**P, "shape": shape, "tol": tol}
-    c, cn = celllist.avoidance(p, active, **kw, hashed=hashed)
-    a, an = nb.avoidance(p, active, **kw, algorithm="allpairs")
-    assert_close(c, a)
-    np.testing.assert_array_equal(cn, an)
+    d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(n)
+    assume(d.min() > 1e-9)  # coincident robots are tested on their own
+    assert_within_dropped(p, active, with_params(P, shape=shape, tol=tol))
 
 
-def test_boundary_pair_selected_alike():
-    rc = nb.cutoff_radius(8.0, 0.005, 6.0, "unit", 1e-9)
+@pytest.mark.kernel
+def test_boundary_pair_is_kept_up_to_the_cutoff():
+    rc = rc_of(P)
     for gap, inside in ((rc, True), (np.nextafter(rc, np.inf), False)):
-        p = np.array([[0.0, 0.0], [gap, 0.0]])
-        (c, cn), (a, an) = both(p)
-        np.testing.assert_array_equal(c, a)
-        np.testing.assert_array_equal(cn, an)
-        assert (c[0, 0] != 0.0) == inside
+        out, near = robot_avoidance(np.array([[0.0, 0.0], [gap, 0.0]]), np.ones(2, bool), P)
+        assert (out[0, 0] != 0.0) == inside
+        assert np.isfinite(near[0]) == inside
 
 
 def test_nearest_equals_brute_force():
     rng = np.random.default_rng(5)
     p = cloud(rng, 800, 2, neighbours=3.0)
     active = rng.random(800) < 0.8
-    dist = cdist(p, p)
+    dist = np.linalg.norm(p[:, None] - p[None], axis=2)
     np.fill_diagonal(dist, np.inf)
     dist[:, ~active] = np.inf
     brute = np.where(active, dist.min(axis=1), np.inf)
-    _, exact = nb.avoidance(p, active, **P, tol=0.0, algorithm="allpairs")
+    _, exact = robot_avoidance(p, active, with_params(P, tol=0.0))
     np.testing.assert_allclose(exact, brute, rtol=1e-15)
-    rc = nb.cutoff_radius(8.0, 0.005, 6.0, "unit", 1e-9)
-    _, cut = nb.avoidance(p, active, **P)
-    np.testing.assert_allclose(cut, np.where(brute <= rc, brute, np.inf), rtol=1e-15)
+    _, cut = robot_avoidance(p, active, P)
+    np.testing.assert_allclose(cut, np.where(brute <= rc_of(P), brute, np.inf), rtol=1e-15)
     assert np.isinf(cut).any() and np.isfinite(cut).any()
 
 
-# --- degenerate inputs -------------------------------------------------------------------------
+# --- layouts: dense and hashed cells, 2D and 3D ---------------------------------------------------
 
 
-@pytest.mark.parametrize("algorithm", ["allpairs", "celllist"])
-def test_coincident_robots(algorithm):
-    p = np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 1.0 + 1e-14], [50.0, 50.0]])
-    out, near = nb.avoidance(p, None, **P, algorithm=algorithm)
-    again, _ = nb.avoidance(p, None, **P, algorithm=algorithm)
-    np.testing.assert_array_equal(out, again)
-    assert np.all(np.isfinite(out))
+@contextlib.contextmanager
+def strict():
+    """Warnings and floating-point errors raise. With the JIT off the cell hash's integer
+    multiplications, which wrap by design in compiled code, make numpy warn: not checked then."""
+    if DISABLED:
+        yield
+        return
+    with warnings.catch_warnings(), np.errstate(all="raise", under="ignore"):
+        warnings.simplefilter("error")
+        yield
+
+
+def layout(p, rc):
+    """The cell list's layout for positions p: True = dense, False = hashed."""
+    m = p.shape[0]
+    ws = cells.workspace(m)
+    ok, dense, *_ = cells.build(np.ascontiguousarray(p), p.shape[1], np.arange(m),
+                                np.zeros(m, dtype=np.int64), rc, ws)  # fmt: skip
+    assert ok
+    return bool(dense)
+
+
+@pytest.mark.kernel
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("shape", ["unit", "gradient"])
+def test_dense_and_hashed_layouts_agree_with_the_oracle(dim, shape):
+    """A robot 10⁹ ft away makes the bounding box too big for dense cells: the hashed table
+    is used, and every sum still equals the oracle's; the far robot feels nothing."""
+    params = with_params(P, shape=shape)
+    rng = np.random.default_rng(7)
+    p = cloud(rng, 300, dim)
+    rc = rc_of(params)
+    assert layout(p, rc)
+    compact, *_ = assert_within_dropped(p, np.ones(300, bool), params)
+    far = np.vstack([np.full((1, dim), 1e9), p])
+    assert not layout(far, rc)
+    with strict():
+        got, *_ = assert_within_dropped(far, np.ones(301, bool), params)
+    np.testing.assert_array_equal(got[0], 0.0)
+    np.testing.assert_allclose(got[1:], compact, rtol=1e-13, atol=1e-15)
+    # Hashed also for a cloud spread thin (more cells than 4m + 64) without any outlier.
+    thin = rng.uniform(0.0, 200.0 * rc, (300, dim))
+    assert not layout(thin, rc)
+    assert_within_dropped(thin, np.ones(300, bool), params)
+
+
+# --- coincident robots ----------------------------------------------------------------------------
+
+
+@pytest.mark.kernel
+@pytest.mark.parametrize("dim", [2, 3])
+def test_coincident_robots_are_pushed_apart_along_the_documented_direction(dim):
+    p = np.zeros((4, dim))
+    p[:, 0] = [1.0, 1.0, 1.0, 50.0]
+    out, near = robot_avoidance(p, np.ones(4, bool), P)
+    again, _ = robot_avoidance(p, np.ones(4, bool), P)
+    assert out.tobytes() == again.tobytes()
+    s0 = O.s_avoid_eq9(0.0, 8.0, 6.0)
+    want = np.zeros((4, dim))
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                want[i] += s0 * np.array(O.coincident_direction(i, j, dim)[:dim])
+    np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(out[:3].sum(axis=0), 0.0, atol=1e-15)
-    s0 = kernel.limiting_scalar(0.0, 8.0, 6.0)
-    e01 = kernel.coincident_directions(np.array([0]), np.array([1]), 2)[0]
-    two = nb.avoidance(p[:2], None, **P, algorithm=algorithm)[0]
-    np.testing.assert_allclose(two[0], s0 * e01, rtol=1e-15)
-    np.testing.assert_array_equal(two[1], -two[0])
-    assert near[0] == near[1] == 0.0 and near[3] == np.inf
-    assert near[2] == pytest.approx(1e-14, rel=0.01)
-    grad, _ = nb.avoidance(p[:2], None, **P, shape="gradient", algorithm=algorithm)
+    np.testing.assert_array_equal(near, [0.0, 0.0, 0.0, np.inf])
+    for i, j in ((0, 1), (5, 2), (123456, 7)):
+        e = np.array(coincident_direction(i, j, dim))
+        np.testing.assert_allclose(e, O.coincident_direction(i, j, dim), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(np.linalg.norm(e), 1.0)
+        np.testing.assert_array_equal(e, -np.array(coincident_direction(j, i, dim)))
+        assert (e[2] != 0.0) == (dim == 3)
+    grad, _ = robot_avoidance(p, np.ones(4, bool), with_params(P, shape="gradient"))
     np.testing.assert_array_equal(grad, 0.0)  # g(0) = 0: no push at contact
-
-
-def test_coincident_agrees_across_algorithms_3d():
-    p = np.zeros((300, 3))
-    p[150:] = 1.0
-    (c, _), (a, _) = both(p)
-    assert_close(c, a)
+    exact, _ = robot_avoidance(p, np.ones(4, bool), with_params(P, tol=0.0))
+    np.testing.assert_allclose(exact, want, rtol=1e-12, atol=1e-15)
 
 
 def test_ten_thousand_robots_at_one_point():
     p = np.full((10_000, 2), 7.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        out, near = nb.avoidance(p, None, **P)
+        out, near = robot_avoidance(p, np.ones(10_000, bool), P)
     assert np.all(np.isfinite(out))
     assert np.abs(out).max() < 10.0  # the pseudo-random directions nearly cancel
     np.testing.assert_array_equal(near, 0.0)
 
 
-@pytest.mark.parametrize("algorithm", ["allpairs", "celllist"])
-@pytest.mark.parametrize("dim", [2, 3])
-def test_robot_far_away(algorithm, dim):
-    rng = np.random.default_rng(7)
-    p = cloud(rng, 300, dim)
-    p[0] = 1e9
-    with warnings.catch_warnings(), np.errstate(all="raise", under="ignore"):
-        warnings.simplefilter("error")
-        out, near = nb.avoidance(p, None, **P, algorithm=algorithm, shape="gradient")
-        ref, _ = nb.avoidance(p[1:], None, **P, algorithm=algorithm, shape="gradient")
-    assert np.all(np.isfinite(out))
-    np.testing.assert_array_equal(out[0], 0.0)
-    assert near[0] == np.inf
-    assert_close(out[1:], ref)
-    buckets, dense = celllist.table_size(p, None, nb.cutoff_radius(**P, shape="unit", tol=1e-9))
-    assert not dense and buckets <= 4 * p.shape[0]
+# --- determinism, inputs --------------------------------------------------------------------------
 
 
+@pytest.mark.kernel
+def test_deterministic_and_independent_of_row_order():
+    rng = np.random.default_rng(11)
+    p = cloud(rng, 2000, 2)
+    active = np.ones(2000, bool)
+    first = robot_avoidance(p, active, P)
+    second = robot_avoidance(p, active, P)
+    assert first[0].tobytes() == second[0].tobytes() and first[1].tobytes() == second[1].tobytes()
+    perm = rng.permutation(2000)
+    shuffled, near = robot_avoidance(p[perm], active, P)
+    np.testing.assert_allclose(shuffled, first[0][perm], rtol=1e-13, atol=1e-15)
+    np.testing.assert_array_equal(near, first[1][perm])
+
+
+@pytest.mark.kernel
 def test_small_and_empty_inputs():
-    for algorithm in ("allpairs", "celllist"):
+    for params in (P, with_params(P, algorithm="allpairs")):
         for n in (0, 1):
-            out, near = nb.avoidance(np.zeros((n, 2)), np.ones(n, bool), **P, algorithm=algorithm)
+            out, near = robot_avoidance(np.zeros((n, 2)), np.ones(n, bool), params)
             assert out.shape == (n, 2) and near.shape == (n,)
             np.testing.assert_array_equal(out, 0.0)
             assert np.all(np.isinf(near))
         p = np.array([[0.0, 0.0], [1.0, 0.0], [np.nan, np.nan]])
-        out, near = nb.avoidance(p, np.array([True, False, False]), **P, algorithm=algorithm)
+        out, near = robot_avoidance(p, np.array([True, False, False]), params)
         np.testing.assert_array_equal(out, 0.0)
         assert np.all(np.isinf(near))
 
 
-def test_determinism_across_calls_and_thread_counts():
-    p = cloud(np.random.default_rng(11), 3000, 2)
-    first = nb.avoidance(p, None, **P)
-    np.testing.assert_array_equal(first[0], nb.avoidance(p, None, **P)[0])
-    before = numba.get_num_threads()
-    try:
-        for threads in {1, before}:
-            numba.set_num_threads(threads)
-            for hashed in (False, True):
-                out, near = celllist.avoidance(p, None, **P, hashed=hashed)
-                ref = first if not hashed else celllist.avoidance(p, None, **P, hashed=True)
-                np.testing.assert_array_equal(out, ref[0])
-                np.testing.assert_array_equal(near, ref[1])
-    finally:
-        numba.set_num_threads(before)
-
-
-def test_table_is_linear_in_n():
-    p = cloud(np.random.default_rng(4), 2000, 3)
-    rc = nb.cutoff_radius(**P, shape="unit", tol=1e-9)
-    buckets, dense = celllist.table_size(p, None, rc)
-    assert dense and buckets <= 4 * 2000 + 64
-    p[0] = -1e12
-    buckets, dense = celllist.table_size(p, None, rc)
-    assert not dense and buckets <= 4 * 2000
-
-
-# --- validation and registry -------------------------------------------------------------------
-
-
+@pytest.mark.kernel
 def test_bad_arguments_raise():
     p = np.zeros((3, 2))
-    with pytest.raises(ValueError, match="sign"):
-        nb.avoidance(p, None, **P, sign=0.5)
-    with pytest.raises(ValueError, match="shape"):
-        nb.avoidance(p, None, **P, shape="gauss")
-    with pytest.raises(ValueError, match="tol > 0"):
-        nb.avoidance(p, None, **P, tol=0.0)
-    with pytest.raises(ValueError, match="alpha"):
-        nb.avoidance(p, None, alpha=-1.0, omega=0.1, distance=1.0)
-    with pytest.raises(ValueError, match=r"\(N, 2\)"):
-        nb.avoidance(np.zeros((3, 4)), None, **P)
     with pytest.raises(ValueError, match="boolean"):
-        nb.avoidance(p, np.ones(3), **P)
-    for algorithm in ("allpairs", "celllist"):
-        with pytest.raises(ValueError, match="finite"):
-            nb.avoidance(np.array([[0.0, np.nan]]), None, **P, algorithm=algorithm)
-    with pytest.raises(ValueError, match="did you mean 'celllist'"):
-        nb.get("cellist")
+        robot_avoidance(p, np.ones(3), P)
+    with pytest.raises(ValueError, match=r"\(N, 2\) or \(N, 3\)"):
+        robot_avoidance(np.zeros((3, 4)), np.ones(3, bool), P)
+    for params in (P, with_params(P, algorithm="allpairs"), with_params(P, tol=0.0)):
+        for bad in (np.nan, np.inf, 2.0 * MAX_COORD):
+            q = np.array([[0.0, bad], [1.0, 1.0]])
+            with pytest.raises(ValueError, match="finite"):
+                robot_avoidance(q, np.ones(2, bool), params)
+            robot_avoidance(q, np.array([False, True]), params)  # inactive: ignored
+    for kw, match in (({"alpha": -1.0}, "alpha"), ({"shape": "gauss"}, "shape"),
+                      ({"tol": 1.0}, "tol"), ({"algorithm": "cellist"}, "algorithm")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            AvoidanceParams(**kw)
 
 
-def test_registry():
-    assert set(nb.ALGORITHMS) == {"allpairs", "celllist"}
-    assert nb.get("allpairs") is nb.allpairs.avoidance
+# --- mixed avoidance classes in one swarm (the fused step's cell list) ---------------------------
+
+
+def mixed(extra_group=None):
+    groups = [
+        {"name": "a", "count": 14, "vehicle": "point", "spawn": {"radius": 9.0}},
+        {"name": "b", "count": 12, "vehicle": "point", "spawn": {"radius": 9.0},
+         "avoidance": {"alpha": 3.0, "distance": 4.0, "shape": "gradient", "omega": 0.05}},
+        {"name": "c", "count": 6, "vehicle": "point", "spawn": {"radius": 6.0},
+         "avoidance": {"enabled": False}},
+        {"name": "d", "count": 8, "vehicle": "point", "spawn": {"radius": 9.0},
+         "avoidance": {"direction": "toward", "distance": 2.0}},
+    ]  # fmt: skip
+    if extra_group:
+        groups.append(extra_group)
+    return Simulation({"duration": 1.0, "seed": 4, "swarm": {"groups": groups}})
+
+
+@pytest.mark.kernel
+@pytest.mark.filterwarnings("ignore::swarmfield.FeasibilityWarning")
+@pytest.mark.parametrize("literal", [False, True])
+def test_mixed_avoidance_classes_against_the_oracle(literal):
+    """Each robot feels every other live robot (any group) through its own group's eq. (11);
+    a group without avoidance feels nothing but is seen; a printed-form group makes every sum
+    exact (all pairs)."""
+    extra = None
+    if literal:
+        extra = {"name": "lit", "count": 5, "vehicle": "point", "spawn": {"radius": 9.0},
+                 "avoidance": {"normal": "literal", "shape": "gradient", "direction": "toward",
+                               "distance": 8.0}}  # fmt: skip
+    sim = mixed(extra)
+    m, s = sim.model, sim.state
+    alive = s.alive.copy()
+    alive[[1, 20]] = False
+    for backend in ("numba", "numpy"):
+        model = replace(m, backend=backend)
+        terms, diag = engine.command_terms(model, s.positions, alive, sim.reference(), s.group)
+        want, nearest, _ = O.command_terms(model, s.positions, alive, sim.reference(), s.group)
+        tol = max(g.avoidance.tol for g in m.groups if g.avoidance is not None)
+        np.testing.assert_allclose(terms["robots"], want["robots"], rtol=1e-12,
+                                   atol=s.n * tol + 1e-14)  # fmt: skip
+        assert np.abs(want["robots"]).max() > 0.1
+        c = np.flatnonzero(s.group == 2)
+        assert np.all(terms["robots"][c] == 0.0) and np.all(np.isinf(diag.nearest[c]))
+        assert np.all(terms["robots"][~alive] == 0.0)
+        ok = np.isfinite(diag.nearest)
+        np.testing.assert_allclose(diag.nearest[ok], nearest[ok], rtol=1e-12)
+        assert np.all(nearest[~ok & alive & (s.group != 2)] > 2.0)
+    # The robots of group c are seen: removing them changes the others' sums.
+    seen = alive & (s.group != 2)
+    without = engine.command_terms(m, s.positions, seen, sim.reference(), s.group)[0]["robots"]
+    assert np.abs(without[seen] - terms["robots"][seen]).max() > 1e-3

@@ -18,7 +18,6 @@ import pyarrow.dataset as ds
 import pytest
 from typer.testing import CliRunner
 
-from swarmfield import engine
 from swarmfield.cli import app
 from swarmfield.record.recorder import read_committed, read_manifest, verify
 from swarmfield.run import run
@@ -90,6 +89,8 @@ def test_ten_thousand_robots_at_one_point_bounded_memory():
         import resource, warnings
         warnings.simplefilter("error")
         import numpy as np
+        import swarmfield
+        warnings.simplefilter("ignore", swarmfield.FeasibilityWarning)  # overfull on purpose
         from swarmfield.simulation import Simulation
         sim = Simulation({"swarm": {"vehicle": "point", "positions": [[1.0, 1.0]] * 10000},
                           "duration": 1.0})
@@ -123,6 +124,27 @@ def test_robot_a_billion_feet_away(tmp_path, vehicle):
     assert far.x.iloc[-1] < 1e9  # heading home
     assert far.speed.max() <= 20.0 + 1e-9
     assert (np.abs(far.y) < 10.0).all()
+
+
+@pytest.mark.parametrize("shape", ["ring", "shell"])
+def test_3d_degenerate_positions_stay_finite(tmp_path, shape):
+    # At the centre (d = 0), on the ring's axis (in-plane offset 0), coincident, and far away.
+    sc = {
+        "dim": 3,
+        "swarm": {"vehicle": "uav", "positions": [[0.0, 0.0, 0.0], [0.0, 0.0, 7.0],
+                                                   [0.0, 0.0, 7.0], [1e9, -1e9, 1e9]]},
+        "formation": {"center": [0.0, 0.0, 0.0], "shape": shape,
+                      "plane_normal": [0.0, 0.5, 0.8660254037844386]},
+        "obstacles": [{"center": [0.0, 0.0, 0.0], "radius": 1.0}],
+        "duration": 1.0,
+    }  # fmt: skip
+    result = run(sc, tmp_path / "run", plots=False)
+    traj = result.trajectory()
+    assert np.isfinite(traj[["x", "y", "z", "heading", "speed"]].to_numpy()).all()
+    last = traj[traj.t == traj.t.max()].sort_values("robot")
+    xyz = last[["x", "y", "z"]].to_numpy()
+    assert np.linalg.norm(xyz[1] - xyz[2]) > 0.1  # the coincident pair separated
+    assert traj.speed.max() <= 20.0 + 1e-9
 
 
 def test_literal_mode_robot_a_billion_feet_away():
@@ -195,7 +217,9 @@ def test_non_finite_state_from_the_vehicle_stops_and_keeps_frames(tmp_path, monk
 
 
 def test_non_finite_field_term_is_named(tmp_path, monkeypatch):
-    real = engine.obstacle_avoidance
+    from swarmfield.fields import avoidance
+
+    real = avoidance.obstacle_avoidance
     calls = {"n": 0}
 
     def bad(positions, centers, radii, params):
@@ -206,7 +230,7 @@ def test_non_finite_field_term_is_named(tmp_path, monkeypatch):
             out[1] = np.inf
         return out, clearance
 
-    monkeypatch.setattr(engine, "obstacle_avoidance", bad)
+    monkeypatch.setattr(avoidance, "obstacle_avoidance", bad)  # what backend "numpy" calls
     sc = point(
         [(0, 5), (5, 0), (0, -5), (-5, 0)],
         obstacles=[{"center": [30.0, 30.0], "radius": 1.0}],

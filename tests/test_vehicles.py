@@ -1,4 +1,8 @@
-"""Vehicle models: analytic solutions, a stiff-solver reference, limits and properties."""
+"""Vehicle models: analytic solutions, the oracle's steps and the continuous truck model of
+eq. (17)–(23), (26)–(27) (tests/oracles.py, integrated by a stiff solver), limits, properties.
+
+The UAV has its own file (test_uav.py).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ import contextlib
 import warnings
 
 import numpy as np
+import oracles as O
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -18,16 +23,20 @@ from swarmfield.vehicles import (
     VEHICLES,
     PointVehicle,
     RCTruck,
+    UAVehicle,
     UnicycleVehicle,
     Vehicle,
     make_vehicle,
     vehicle_parameters,
 )
-from swarmfield.vehicles.rc_truck import deriv, discrete_loop, loop_matrices
-from swarmfield.vehicles.setpoints import heading_setpoint, speed_setpoint
+from swarmfield.vehicles.rc_truck import discrete_loop, loop_matrices
+from swarmfield.vehicles.setpoints import heading_error, heading_setpoint, speed_setpoint
+
+pytestmark = pytest.mark.kernel
 
 DT = 0.01
-ALL = (PointVehicle(), UnicycleVehicle(), RCTruck())
+ALL = (PointVehicle(), UnicycleVehicle(), RCTruck(), UAVehicle())
+GROUND = (PointVehicle(), UnicycleVehicle(), RCTruck())
 DEG30 = np.deg2rad(30.0)
 
 
@@ -123,6 +132,23 @@ def test_unicycle_straight_line_and_heading_convergence():
     assert abs(s[0, 2] - 0.5) < 1e-6  # error × 0.95 per step
 
 
+def test_arc_displacement_is_the_integral_of_eq_21_23():
+    from swarmfield.vehicles.unicycle import arc_displacement
+
+    rng = np.random.default_rng(6)
+    psi, dist, dpsi = rng.uniform(-4, 4, 50), rng.uniform(-3, 3, 50), rng.uniform(-2, 2, 50)
+    dpsi[:3] = 0.0  # straight
+    dx, dy = arc_displacement(psi, dist, dpsi)
+    for k in range(50):  # ∫ (cos ψ(s), sin ψ(s)) ds with ψ linear in s, by quadrature
+        s = np.linspace(0.0, 1.0, 2001)
+        ang = psi[k] + dpsi[k] * s
+        assert dx[k] == pytest.approx(dist[k] * np.trapezoid(np.cos(ang), s), abs=1e-6)
+        assert dy[k] == pytest.approx(dist[k] * np.trapezoid(np.sin(ang), s), abs=1e-6)
+    x2, y2 = arc_displacement(psi.reshape(5, 10), 2.0, 0.0)  # broadcasting
+    assert x2.shape == (5, 10)
+    assert_allclose(x2, 2.0 * np.cos(psi.reshape(5, 10)), rtol=1e-12)
+
+
 def test_unicycle_arc_is_exact_for_any_step():
     v = UnicycleVehicle(k_heading=1.0, max_turn_rate=0.1)  # error ≥ 0.9 rad: ω = 0.1 held
     s_many = run(v, at_rest(v), heading_cmd(1.0), 100, dt=0.01)
@@ -166,7 +192,7 @@ def test_truck_force_gain_from_the_paper_constants():
     assert a[2, 0] == pytest.approx(gain, rel=1e-9)
     # The continuous model accelerates by exactly that per ampere (v = v_sp: no voltage).
     x = np.array([1.0, 0.0, 5.0, 0.0, 0.0, 0.0])
-    assert deriv(0.0, x, (5.0, 0.0), p)[2] == pytest.approx(gain, rel=1e-9)
+    assert O.truck_rhs(0.0, x, 5.0, 0.0, p)[2] == pytest.approx(gain, rel=1e-9)
     # And the discrete step: from rest with current i0 and no command, v after a short step
     # is gain·∫i dt, ∫i dt ≈ i0·dt for dt far below the electrical time constant L/R.
     dt = 1e-9
@@ -218,7 +244,8 @@ def test_truck_step_matches_continuous_model_at_saturated_steering():
     p = RCTruck()
     v_sp, psi_sp = 10.0, np.deg2rad(170.0)  # error stays > 30°: α = 30° throughout
     x0 = np.array([0.0, 0.0, 0.0, 1.0, 2.0, 0.0])
-    sol = solve_ivp(deriv, (0, 0.1), x0, "LSODA", args=((v_sp, psi_sp), p), rtol=1e-10, atol=1e-12)
+    sol = solve_ivp(O.truck_rhs, (0, 0.1), x0, "LSODA", args=(v_sp, psi_sp, p), rtol=1e-10,
+                    atol=1e-12)  # fmt: skip
     ref = sol.y[:, -1]
     s = p.initial_state(np.array([[1.0, 2.0]]), np.zeros(1))
     s = run(p, s, heading_cmd(psi_sp, v_sp / p.kappa), 10)
@@ -230,7 +257,8 @@ def test_truck_step_converges_to_continuous_model_as_dt_shrinks():
     p = RCTruck()
     x0 = np.array([0.0, 0.0, 8.0, 0.0, 0.0, 0.0])
     u = (8.0, 0.2)  # unsaturated steering: the held α_s is first-order accurate
-    ref = solve_ivp(deriv, (0, 0.2), x0, "LSODA", args=(u, p), rtol=1e-10, atol=1e-12).y[:, -1]
+    ref = solve_ivp(O.truck_rhs, (0, 0.2), x0, "LSODA", args=(*u, p), rtol=1e-10,
+                    atol=1e-12).y[:, -1]  # fmt: skip
     errs = []
     for n in (20, 40, 80):
         s = np.array([[0.0, 0.0, 0.0, 8.0, 0.0, 0.0, 0.0]])
@@ -297,12 +325,67 @@ def test_truck_speed_limit_for_huge_commands():
 
 
 def test_truck_response_numbers_in_docs():
-    """The step-response figures quoted in docs/vehicles.md (kp = 10, dt = 10 ms)."""
+    """The step-response figures quoted in docs/vehicles.md (kp = 10, dt = 10 ms), against the
+    continuous model of eq. (17)–(20), (26) integrated by a stiff solver."""
     p = RCTruck()
     s = run(p, at_rest(p), heading_cmd(0.0, 1.0), 1)
     assert s[0, 3] > 9.0  # 90 % and 95 % within the first step
     s = run(p, s, heading_cmd(0.0, 1.0), 9)
+    sol = solve_ivp(O.truck_rhs, (0, 0.1), np.zeros(6), "LSODA", args=(10.0, 0.0, p),
+                    rtol=1e-11, atol=1e-12)  # fmt: skip
+    assert_allclose(s[0, 3], sol.y[2, -1], rtol=1e-8)
     assert_allclose(s[0, 3] / 10.0, 0.9735, atol=5e-4)  # at 0.1 s
+
+
+@pytest.mark.parametrize(
+    "vehicle",
+    [
+        PointVehicle(),
+        UnicycleVehicle(),
+        RCTruck(),
+        UnicycleVehicle(heading_setpoint="literal", k_heading=8.0),
+        RCTruck(heading_setpoint="literal", kp=3.0),
+    ],
+    ids=lambda v: f"{v.name}-{getattr(v, 'heading_setpoint', '')}",
+)
+def test_step_equals_the_oracle(vehicle):
+    """One step of each model from random states under random commands (including no
+    direction and saturating ones) against the oracle's step."""
+    rng = np.random.default_rng(8)
+    n = 12
+    cols = vehicle.columns
+    s = vehicle.initial_state(rng.normal(0, 10, (n, 2)), rng.uniform(-np.pi, np.pi, n))
+    s[:, 3] = rng.uniform(0, 15, n)  # moving
+    if vehicle.name == "rc_truck":
+        s[:, 4] = rng.normal(0, 50, n)  # current, A
+        s[:, 5] = rng.normal(0, 20, n)  # omega_m
+    c = rng.normal(0, 1, (n, 2))
+    c[0] = 0.0
+    c[1] = [1e-13, 0.0]  # no direction
+    c[2] *= 1e6  # saturating
+    c[3] = [-0.5, 0.2]  # v_x < 0: where the printed tan⁻¹ differs
+    got = vehicle.step(s, c, DT)
+    for i in range(n):
+        row = dict(zip(cols, s[i], strict=True))
+        want = O.VEHICLE_STEPS[vehicle.name](row, O.vec(c[i]), DT, vehicle)
+        w = np.array([want[k] for k in cols])
+        scale = np.maximum(np.abs(w), 1.0)
+        # closed forms to rounding; the truck against LSODA (rtol 1e-12) through a transient
+        # of thousands of amperes: 1e-8 of each value
+        rtol = 1e-8 if vehicle.name == "rc_truck" else 1e-12
+        assert np.all(np.abs(got[i] - w) <= rtol * scale), (i, got[i], w)
+
+
+def test_heading_error_is_wrapped_the_short_way():
+    rng = np.random.default_rng(2)
+    c = rng.normal(0, 1, (200, 2))
+    psi = rng.uniform(-10, 10, 200)
+    for mode in ("atan2", "literal"):
+        e = heading_error(c, psi, mode)
+        want = [O.wrap(O.heading_setpoint_eq25(O.vec(ci), p, mode == "literal") - p)
+                for ci, p in zip(c, psi, strict=True)]  # fmt: skip
+        assert_allclose(e, want, atol=1e-12)
+        assert np.all((e > -np.pi) & (e <= np.pi))
 
 
 # --- RC truck: steering and kinematics --------------------------------------------------
