@@ -235,3 +235,12 @@ def test_leader_handovers_by_hand():
     assert (m["leader_first"], m["leader_last"]) == (4, None)
     nobody = pd.DataFrame({"t": t, "leader": np.full(t.size, np.nan)})
     assert leader_handovers(series, nobody, dt=0.01) == {}
+
+
+def test_the_plots_mark_the_leader_and_draw_the_estimate_errors(leader_follower):
+    fig = leader_follower.plot()
+    labels = [t.get_text() for t in fig.axes.get_legend().get_texts()]
+    assert "leader (3)" in labels and "lost (1)" in labels
+    assert "earlier band" not in labels  # a loss leaves the band as it was
+    panels = [a.get_title() for a in leader_follower.plot_metrics().axes]
+    assert "centre estimate error" in panels

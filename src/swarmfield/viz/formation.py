@@ -308,6 +308,22 @@ def bands_at(
     return out
 
 
+def mark_leader(ax: Axes, fin: pd.DataFrame, ref: pd.DataFrame, view: Projection = TOP):
+    """A star at the final position of the leader at the end (``ref``'s last ``leader``),
+    labelled "leader (id)"; None for a run without one."""
+    if "leader" not in ref or ref.empty or pd.isna(ref["leader"].iloc[-1]):
+        return None
+    who = int(ref["leader"].iloc[-1])
+    row = fin[fin["robot"] == who]
+    if row.empty:
+        return None
+    xy = view(row[position_columns(row)].to_numpy(dtype=np.float64))
+    return ax.plot(
+        xy[:, 0], xy[:, 1], "*", ls="none", color="gold", mec="k", mew=0.6, ms=13,
+        label=f"leader ({who})", zorder=6,
+    )[0]  # fmt: skip
+
+
 def plot_formation(
     traj: pd.DataFrame,
     ref: pd.DataFrame,
@@ -319,8 +335,8 @@ def plot_formation(
     title: str | None = None,
 ) -> PlotResult:
     """Paths of every robot (at most :data:`MAX_PATHS`), final positions, the centre's path,
-    robots lost (×) and the band in force at the end (earlier bands, when a ``set`` event
-    changed it, in light grey).
+    robots lost (×), the leader at the end (★, with ``[leader]``) and the band in force at
+    the end (earlier bands, when a ``set`` event changed it, in light grey).
 
     ``params`` is the formation, a :class:`~swarmfield.metrics.FormationSchedule`, or one
     per group name (``{name: schedule}``); ``ring`` (ft) overrides r* of a single formation.
@@ -397,6 +413,9 @@ def _draw_formation(
     lost = mark_lost(ax, lost_positions(traj), view=view)
     if lost is not None:
         res.markers.append(lost)
+    leader = mark_leader(ax, fin, ref, view)
+    if leader is not None:
+        res.markers.append(leader)
     track = view(centers(ref, dim))
     res.lines.append(ax.plot(track[:, 0], track[:, 1], "k--", lw=0.8, label="centre")[0])
     last = ref.iloc[-1]
@@ -415,6 +434,8 @@ def _draw_formation(
             before = ref_t < (s.starts[k + 1] - 1e-9)
             if s.targets[k] <= 0 or not before.any():
                 continue
+            if s.params[k] == s.params[k + 1] and s.targets[k] == s.targets[k + 1]:
+                continue  # the event left the formation as it was (a loss, an addition)
             row = ref[before].iloc[-1]
             b = projected_band(
                 center_of(row, dim), float(row["heading"]), s.params[k], s.targets[k], view
