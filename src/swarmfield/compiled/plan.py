@@ -149,4 +149,5 @@ def sensing_record(model: Any, sp: Any) -> np.ndarray:
         attract_moving=bool(getattr(ref, "attract_moving", False)),
         path=path,
         slack=slack,
+        dt=float(model.dt),
     )

@@ -52,7 +52,9 @@ _ZERO = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 def heard(t, s, r2, ws, ctx):
     """What robot t (canonical) takes from robot s's broadcast: the avoidance term of eq. (11)
     on the offset from t's own position now, the differences of the estimates, and 1 — or
-    nothing when the message is lost or out of range."""
+    nothing when the message is lost or out of range. The centre an estimate names is
+    carried forward over the delay with the velocity it names (ĉ_j + τ·ŵ_j): a late message
+    about a moving centre is otherwise a biased one."""
     own, sent, est, est_sent, avoid, sn, t_send = ctx
     S = sn[0]
     a = ws.sid[t]
@@ -73,7 +75,9 @@ def heard(t, s, r2, ws, ctx):
         return (fx, fy, fz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     return (
         fx, fy, fz,
-        est_sent[b, 0] - est[a, 0], est_sent[b, 1] - est[a, 1], est_sent[b, 2] - est[a, 2],
+        est_sent[b, 0] + S.delay_s * est_sent[b, 3] - est[a, 0],
+        est_sent[b, 1] + S.delay_s * est_sent[b, 4] - est[a, 1],
+        est_sent[b, 2] + S.delay_s * est_sent[b, 5] - est[a, 2],
         est_sent[b, 3] - est[a, 3], est_sent[b, 4] - est[a, 4], est_sent[b, 5] - est[a, 5],
         est_sent[b, 6] - est[a, 6], est_sent[b, 7] - est[a, 7],
         1.0,

@@ -73,7 +73,8 @@ class SensingParams:
 
 SENSING_DTYPE = np.dtype(
     [
-        ("key", "u8"), ("delay", "i8"), ("slots", "i8"), ("noise", "f8"), ("loss", "f8"),
+        ("key", "u8"), ("delay", "i8"), ("delay_s", "f8"), ("slots", "i8"), ("noise", "f8"),
+        ("loss", "f8"),
         ("range2", "f8"), ("estimated", "i8"), ("gain_c", "f8"), ("gain_w", "f8"),
         ("gain_h", "f8"), ("lead", "f8"), ("attract_moving", "i8"), ("path", "i8"),
         ("slack", "f8"),
@@ -83,7 +84,13 @@ SENSING_DTYPE = np.dtype(
 
 
 def sensing_table(
-    params: SensingParams, *, lead: float, attract_moving: bool, path: bool, slack: float
+    params: SensingParams,
+    *,
+    lead: float,
+    attract_moving: bool,
+    path: bool,
+    slack: float,
+    dt: float = 0.0,
 ) -> np.ndarray:
     """The (1,) :data:`SENSING_DTYPE` table the sensed step reads.
 
@@ -93,6 +100,7 @@ def sensing_table(
     r = record(SENSING_DTYPE)
     r.key = np.uint64(params.key)
     r.delay, r.slots = params.delay_steps, params.slots
+    r.delay_s = params.delay_steps * dt
     r.noise, r.loss = params.noise, params.loss
     r.range2 = math.inf if params.range is None else params.range**2
     r.estimated = int(params.estimated)

@@ -10,7 +10,9 @@ the centre has and toward the average of the estimates it heard:
     ĥ_i ← unit( ĥ_i + dt·γ_h · mean_j (ĥ_j − ĥ_i) )         heading (unit vector, x–y)
 
 over the neighbours j whose messages arrived this step (within ``sensing.range``, not lost,
-``sensing.delay`` old). The leader's estimate is the reference itself. This is the consensus
+``sensing.delay`` τ old); a message's centre is carried forward over the delay with its own
+velocity, ĉ_j + τ·ŵ_j, so a late message about a moving centre is not a biased one. The
+leader's estimate is the reference itself. This is the consensus
 algorithm with a time-varying reference state of Ren ("Multi-vehicle consensus with a
 time-varying reference state", Systems & Control Letters 56, 2007; Ren & Beard, *Distributed
 Consensus in Multi-vehicle Cooperative Control*, Springer 2008, ch. 3) in its second-order,
