@@ -174,9 +174,32 @@ def _string_keys(model: type[BaseModel], prefix: str = "") -> set[str]:
 
 def test_no_scenario_key_but_name_can_reach_the_filesystem():
     # ``description`` is free text that is only ever written into files, never used as a
-    # path; ``name`` is restricted by its pattern; ``events.set`` keys are key paths into the
-    # scenario, checked against the schema. A new str key fails here until it is reviewed.
-    assert _string_keys(Scenario) <= {"name", "description", "events.set{}"}
+    # path; ``name`` and ``swarm.groups.name`` are restricted by their pattern (the group's
+    # name is written into the trajectory's ``group`` column, never into a path);
+    # ``events.remove_group`` and ``events.add.group`` must name one of those groups;
+    # ``events.set`` keys are key paths into the scenario, checked against the schema. A new
+    # str key fails here until it is reviewed.
+    assert _string_keys(Scenario) <= {
+        "name",
+        "description",
+        "events.set{}",
+        "swarm.groups.name",
+        "events.remove_group",
+        "events.add.group",
+    }
+
+
+def test_group_names_are_restricted_and_events_must_name_a_group():
+    from swarmfield.scenario.load import ScenarioError, load_scenario
+
+    base = {"swarm": {"groups": [{"name": "a", "count": 2, "vehicle": "point"}]}}
+    bad = {"swarm": {"groups": [{"name": "../x", "count": 2, "vehicle": "point"}]}}
+    with pytest.raises(ScenarioError, match="swarm.groups"):
+        load_scenario(bad)
+    with pytest.raises(ScenarioError, match="unknown group '../x'"):
+        load_scenario({**base, "events": [{"at": 1.0, "remove_group": "../x"}]})
+    with pytest.raises(ScenarioError, match="unknown group 'b'"):
+        load_scenario({**base, "events": [{"at": 1.0, "add": {"count": 1, "group": "b"}}]})
 
 
 def test_default_out_is_inside_runs(tmp_path, monkeypatch):

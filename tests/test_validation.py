@@ -150,7 +150,7 @@ CASES = [
     (
         "literal-typo",
         with_keys(swarm__vehicle="rc-truck"),
-        'swarm.vehicle = "rc-truck": must be one of "point", "unicycle", "rc_truck"; '
+        'swarm.vehicle = "rc-truck": must be one of "point", "unicycle", "rc_truck", "uav"; '
         "did you mean 'rc_truck'?",
     ),
     (
@@ -174,7 +174,7 @@ CASES = [
     (
         "vector-too-long",
         with_keys(formation__center=[1, 2, 3]),
-        "formation.center = [1, 2, 3]: must have at most 2 items, not 3",
+        "formation.center = [1.0, 2.0, 3.0]: needs 2 coordinates for dim = 2 (set dim = 3 for 3D)",
     ),
     (
         "name-path",

@@ -128,7 +128,14 @@ def table(dtype, records=()) -> np.ndarray:
 
 
 def record(dtype) -> np.record:
-    """An empty record of ``dtype`` whose fields can be set by attribute (builders use it)."""
+    """An empty record of ``dtype`` whose fields can be set by attribute (builders use it).
+
+    Field names must not be attributes of :class:`numpy.record` (``shape``, ``size``, …):
+    with the JIT off, ``rec.shape`` would read numpy's attribute, not the field.
+    """
+    clash = sorted(set(dtype.names) & set(dir(np.record)))
+    if clash:
+        raise ValueError(f"record fields {clash} clash with numpy.record attributes; rename them")
     return np.zeros(1, dtype=dtype).view(np.recarray)[0]
 
 

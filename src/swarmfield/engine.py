@@ -283,7 +283,7 @@ def _terms_arrays(
             continue
         f = formation_terms(
             p[rows], ref.center, g.formation, heading=ref.heading,
-            attract_distance=None if rho is None else rho[rows],
+            attract_distance=np.zeros(rows.size) if rho is None else rho[rows],
         )  # fmt: skip
         for name in ("out", "perp", "in", "plane"):
             terms[name][rows] = f[name]

@@ -47,7 +47,7 @@ class AttractionParams:
 
 
 ATTRACTION_DTYPE = np.dtype(
-    [("on", "i8"), ("alpha", "f8"), ("omega", "f8"), ("shape", "i8"), ("literal", "i8"),
+    [("on", "i8"), ("alpha", "f8"), ("omega", "f8"), ("profile", "i8"), ("literal", "i8"),
      ("gain", "f8")],
     align=True,
 )  # fmt: skip
@@ -60,7 +60,7 @@ def attraction_record(params: AttractionParams | None, on: bool = True) -> np.re
         return r
     r.on = int(on)
     r.alpha, r.omega, r.gain = params.alpha, params.omega, params.gain
-    r.shape = SHAPE_UNIT if params.shape == "unit" else SHAPE_GRADIENT
+    r.profile = SHAPE_UNIT if params.shape == "unit" else SHAPE_GRADIENT
     r.literal = int(params.normal_literal)
     return r
 
@@ -73,7 +73,7 @@ def attraction_eq14(qx, qy, qz, T):
     ("gradient"; with the printed, unsquared f_N of eq. (7) when ``T.literal``).
     """
     rho = math.sqrt(qx * qx + qy * qy + qz * qz)
-    if T.shape == SHAPE_UNIT:
+    if T.profile == SHAPE_UNIT:
         vx, vy, vz = unit3(-qx, -qy, -qz)
     else:
         vx, vy, vz = symmetric_gradient_eq8(qx, qy, qz, T.omega, T.literal)

@@ -96,7 +96,7 @@ class AvoidanceParams:
 AVOIDANCE_DTYPE = np.dtype(
     [
         ("dim", "i8"), ("alpha", "f8"), ("omega", "f8"), ("distance", "f8"),
-        ("obstacle_distance", "f8"), ("shape", "i8"), ("sign", "f8"), ("literal", "i8"),
+        ("obstacle_distance", "f8"), ("profile", "i8"), ("sign", "f8"), ("literal", "i8"),
         ("measure", "i8"), ("rc", "f8"), ("rc2", "f8"), ("s0g0", "f8"), ("antisym", "i8"),
         ("enabled", "i8"), ("cls", "i8"),
     ],
@@ -115,7 +115,7 @@ def avoidance_record(params: AvoidanceParams, distance: float | None = None, dim
     r.dim = dim
     r.alpha, r.omega, r.distance = params.alpha, params.omega, d
     r.obstacle_distance = params.obstacle_distance
-    r.shape = code
+    r.profile = code
     r.sign = 1.0 if params.away else -1.0
     r.literal = int(params.normal_literal)
     r.measure = MEASURES[params.obstacle_measure]
@@ -157,7 +157,7 @@ def avoidance_vector_eq10(dx, dy, dz, A):
     (``A.literal``): −sign·f_N·(−2ωΔ) with the unsquared f_N of eq. (7). ``A.sign`` is +1 away
     from p_o (corrected) or −1 toward it (the printed sign, which attracts).
     """
-    if A.literal or A.shape == SHAPE_GRADIENT:
+    if A.literal or A.profile == SHAPE_GRADIENT:
         gx, gy, gz = symmetric_gradient_eq8(dx, dy, dz, A.omega, A.literal)
         s = -A.sign
         return s * gx, s * gy, s * gz
@@ -217,7 +217,7 @@ def avoidance_pair_eq11(dx, dy, dz, r2, id_a, id_b, A):
         k = A.sign * A.s0g0
         return k * ex, k * ey, k * ez
     num, den = s_avoid_ratio_eq9(rho, A.alpha, A.distance)  # S_avoid = num / den
-    if A.shape == SHAPE_UNIT:  # sign·S·Δ/ρ: the unit vector away
+    if A.profile == SHAPE_UNIT:  # sign·S·Δ/ρ: the unit vector away
         k = A.sign * num / (den * rho)
     else:  # sign·S·f_N·2ωΔ: eq. (10) with the squares of eq. (7)
         k = A.sign * num * (2.0 * A.omega * symmetric_normal_eq7(dx, dy, dz, A.omega, False)) / den

@@ -153,7 +153,7 @@ FORMATION_DTYPE = np.dtype(
         ("alpha_plane", "f8"), ("alpha_attract", "f8"), ("scale_length", "f8"),
         ("circulate", "f8"),  # +1 ccw, −1 cw, 0 none
         ("gradient", "i8"), ("radius", "i8"), ("perp_literal", "i8"), ("n_perp_literal", "i8"),
-        ("limiting", "i8"), ("inner", "i8"), ("shape", "i8"), ("tilted", "i8"), ("plane", "i8"),
+        ("limiting", "i8"), ("inner", "i8"), ("geometry", "i8"), ("tilted", "i8"), ("plane", "i8"),
         ("e1x", "f8"), ("e1y", "f8"), ("e1z", "f8"),  # the plane's axes in the formation frame
         ("e2x", "f8"), ("e2y", "f8"), ("e2z", "f8"),
         ("nx", "f8"), ("ny", "f8"), ("nz", "f8"),
@@ -196,7 +196,7 @@ def formation_record(params: FormationParams) -> np.record:
     r.n_perp_literal = int(params.n_perp_literal)
     r.limiting = int(params.limiting)
     r.inner = INNER_S_ATTRACT if params.inner == "s_attract" else INNER_S_IN
-    r.shape = SHAPE_SHELL if shell else SHAPE_RING
+    r.geometry = SHAPE_SHELL if shell else SHAPE_RING
     r.plane = int(w.size == 3 and not shell)
     e1, e2, n = plane_basis(params.plane_normal if w.size == 3 else (0.0, 0.0, 1.0))
     r.tilted = int(not (np.array_equal(n, [0.0, 0.0, 1.0]) and np.array_equal(e1, [1, 0, 0])))
@@ -256,7 +256,7 @@ def formation_radius_r(a, b, h, F):
     Ring: the in-plane radius; shell: the ellipsoidal one. "elliptical":
     sqrt(Σ (w_k / min w)·Δ_k²), so the band is an f-contour; "euclidean": |Δ|.
     """
-    if F.shape == SHAPE_SHELL:
+    if F.geometry == SHAPE_SHELL:
         if F.radius == RADIUS_EUCLIDEAN:
             return math.sqrt(a * a + b * b + h * h)
         return math.sqrt(a * a * F.ex + b * b * F.ey + h * h * F.ez)
@@ -275,7 +275,7 @@ def formation_eq6(qx, qy, qz, ch, sh, turned, F, attract_rho):
     distance (ft) to the attractive point (used only by "s_attract").
     """
     a, b, h = to_local(qx, qy, qz, ch, sh, turned, F)
-    ring = F.shape == SHAPE_RING
+    ring = F.geometry == SHAPE_RING
     r = formation_radius_r(a, b, h, F)
     hd = 0.0 if ring else h  # a ring's d lies in its plane
     dx, dy, dz = direction_eq2(a, b, hd, F.wx, F.wy, F.wz, F.gradient, F.scale_length)

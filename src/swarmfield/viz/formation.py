@@ -429,14 +429,20 @@ def _draw_formation(
         if r > 0:
             drawn.append(projected_band(c, float(last["heading"]), p, r, view))
     label = "earlier band"
+    moves = np.linalg.norm(np.diff(centers(ref, dim), axis=0), axis=1)
+    step = float(np.median(moves)) if moves.size else 0.0  # the centre's travel per frame
     for s in schedules.values():
         for k in range(s.index(t_end)):  # each earlier formation, at its last frame in force
             before = ref_t < (s.starts[k + 1] - 1e-9)
             if s.targets[k] <= 0 or not before.any():
                 continue
-            if s.params[k] == s.params[k + 1] and s.targets[k] == s.targets[k + 1]:
-                continue  # the event left the formation as it was (a loss, an addition)
             row = ref[before].iloc[-1]
+            after = ref[~before]
+            same = s.params[k] == s.params[k + 1] and s.targets[k] == s.targets[k + 1]
+            if same and not after.empty:
+                jump = np.linalg.norm(center_of(after.iloc[0], dim) - center_of(row, dim))
+                if jump <= 1.5 * step + 1e-9:
+                    continue  # the event left the formation where it was (a loss, an addition)
             b = projected_band(
                 center_of(row, dim), float(row["heading"]), s.params[k], s.targets[k], view
             )
