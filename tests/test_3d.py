@@ -177,3 +177,18 @@ def test_3d_runs_record_z_and_2d_runs_do_not(tmp_path):
               plots=False)  # fmt: skip
     assert "z" not in pd.read_parquet(two.run_dir / "trajectory").columns
     assert "center_z" not in pd.read_parquet(two.run_dir / "reference").columns
+
+
+def test_field_plot_of_a_3d_scenario_is_the_horizontal_slice_through_the_centre():
+    from swarmfield.viz.fieldplot import plot_scenario_field, sample_field
+
+    res = plot_scenario_field("uav-shell-3d", term="in", n=9, robots=False)
+    assert "slice z = 0 ft" in res.axes.get_title()
+    sim = Simulation("uav-shell-3d")
+    ref = sim.reference()
+    pts = np.array([[15.0, 0.0], [0.0, -15.0], [5.0, 0.0]])
+    v = sample_field(sim.model, ref, pts, "in")
+    # S_in·d on the slice: toward the centre outside the shell, away from it inside.
+    assert v[0, 0] < 0 and abs(v[0, 1]) < 1e-12
+    assert v[1, 1] > 0 and abs(v[1, 0]) < 1e-12
+    assert v[2, 0] > 0

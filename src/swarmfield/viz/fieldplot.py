@@ -6,7 +6,10 @@ applies). The robot–robot term needs the other robots: the probes feel the sce
 (its initial state unless positions are given) exactly as a robot would (eq. 9–11 with the
 run's avoidance distance), and do not feel each other.
 
-Arrows show the direction; their colour the magnitude |v| (dimensionless, before κ).
+Arrows show the direction; their colour the magnitude |v| (dimensionless, before κ). A 3D
+scenario is drawn on the horizontal slice through the centre (z = the centre's z): the probes
+lie there and the arrows show the field's x–y components; the band is drawn projected from
+above.
 """
 
 from __future__ import annotations
@@ -24,7 +27,13 @@ from swarmfield.engine import TERMS, Model, command_terms
 from swarmfield.fields.avoidance import obstacle_avoidance
 from swarmfield.fields.formation import ring_radius
 from swarmfield.reference import ReferenceState
-from swarmfield.viz.formation import PlotResult, band_outline, new_axes
+from swarmfield.viz.formation import (
+    PlotResult,
+    band_outline,
+    new_axes,
+    projected_band,
+    projections,
+)
 
 #: Names accepted for ``term``: each of :data:`swarmfield.engine.TERMS`, or their sum.
 TERM_NAMES: tuple[str, ...] = ("total", *TERMS)
@@ -63,19 +72,22 @@ def sample_field(
     """
     check_term(term)
     p = np.asarray(points, dtype=np.float64)
+    if model.dim == 3 and p.shape[1] == 2:  # the horizontal slice through the centre
+        z = float(np.asarray(ref.center, dtype=np.float64)[2])
+        p = np.column_stack([p, np.full(p.shape[0], z)])
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
         # All probes inactive: they feel every term but the robot one, and not each other.
         terms, _ = command_terms(model, p, np.zeros(p.shape[0], dtype=bool), ref)
         terms["robots"] = np.zeros_like(p)
         if robots is not None and model.avoidance is not None and len(robots):
-            r = np.asarray(robots, dtype=np.float64).reshape(-1, 2)
+            r = np.asarray(robots, dtype=np.float64).reshape(-1, model.dim)
             dist = model.avoidance_distance(r.shape[0])
             # Robots act on a probe like zero-radius obstacles at the robot distance D.
             params = replace(model.avoidance, obstacle_distance=dist)
             terms["robots"], _ = obstacle_avoidance(p, r, np.zeros(r.shape[0]), params)
     if term == "total":
-        return sum((terms[k] for k in TERMS), np.zeros_like(p))
-    return terms[term]
+        return sum((terms[k] for k in TERMS), np.zeros_like(p))[:, : np.shape(points)[1]]
+    return terms[term][:, : np.shape(points)[1]]
 
 
 def default_extent(
@@ -86,11 +98,12 @@ def default_extent(
     c = np.asarray(ref.center, dtype=np.float64)[:2]
     pts = [c - r, c + r]
     if robots is not None and len(robots):
-        rb = np.asarray(robots, dtype=np.float64).reshape(-1, 2)
+        rb = np.asarray(robots, dtype=np.float64).reshape(-1, model.dim)[:, :2]
         pts += [rb.min(axis=0) - 2.0, rb.max(axis=0) + 2.0]
     if model.obstacle_radii.size:
         rad = model.obstacle_radii[:, None]
-        pts += [(model.obstacle_centers - rad).min(axis=0), (model.obstacle_centers + rad).max(0)]
+        oc = model.obstacle_centers[:, :2]
+        pts += [(oc - rad).min(axis=0), (oc + rad).max(0)]
     lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
     half, mid = float((hi - lo).max()) / 2.0, (lo + hi) / 2.0
     return mid[0] - half, mid[0] + half, mid[1] - half, mid[1] + half
@@ -160,22 +173,27 @@ def plot_field(
     c = np.asarray(ref.center, dtype=np.float64)[:2]
     res.markers.append(ax.plot(*c, "k+", ms=10, mew=1.5, label="centre")[0])
     band = ring_radius(model.formation) or model.formation.d_c
-    b = band_outline(c, ref.heading, model.formation, band)
+    if model.dim == 3:
+        b = projected_band(np.asarray(ref.center, float), ref.heading, model.formation, band,
+                           projections(3)[0])  # fmt: skip
+    else:
+        b = band_outline(c, ref.heading, model.formation, band)
     res.lines.append(ax.plot(b[:, 0], b[:, 1], "k:", lw=1.0, label=f"band {band:.2f} ft")[0])
     if ref.attract is not None and np.all(np.isfinite(ref.attract)):
         a = np.asarray(ref.attract, dtype=np.float64)
         res.markers.append(ax.plot(*a[:2], "r*", ms=9, label="attractive point")[0])
     if robots is not None and len(robots):
-        rb = np.asarray(robots, dtype=np.float64).reshape(-1, 2)
+        rb = np.asarray(robots, dtype=np.float64).reshape(-1, model.dim)
         res.markers.append(ax.plot(rb[:, 0], rb[:, 1], "o", color="C1", ms=4, label="robots")[0])
     for center, radius in zip(model.obstacle_centers, model.obstacle_radii, strict=True):
-        res.patches.append(ax.add_patch(Circle(center, radius, color="0.35", alpha=0.7)))
+        res.patches.append(ax.add_patch(Circle(center[:2], radius, color="0.35", alpha=0.7)))
     ax.set_xlim(ext[0], ext[1])
     ax.set_ylim(ext[2], ext[3])
     ax.set_aspect("equal")
     ax.set_xlabel("x (ft)")
     ax.set_ylabel("y (ft)")
-    ax.set_title(title or f"term: {term}", fontsize=10)
+    where = f", slice z = {float(ref.center[2]):g} ft" if model.dim == 3 else ""
+    ax.set_title((title or f"term: {term}") + where, fontsize=10)
     ax.legend(loc="upper right", fontsize=7)
     return res
 
