@@ -6,7 +6,7 @@ import json
 import shutil
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import pandas as pd
 
@@ -17,6 +17,17 @@ from swarmfield.record.recorder import read_committed
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.load import load_scenario
 from swarmfield.scenario.schema import Scenario
+
+
+class _Tables(NamedTuple):
+    """A run's tables read once, with the per-frame metrics of the swarm and of each group
+    (``per``: None with one group)."""
+
+    traj: pd.DataFrame
+    ref: pd.DataFrame
+    groups: pd.DataFrame
+    series: pd.DataFrame
+    per: dict[str, pd.DataFrame] | None
 
 
 class Result:
@@ -181,11 +192,27 @@ class Result:
         (``[leader]``) adds the leader's handovers
         (:func:`swarmfield.metrics.leader_handovers`).
         """
+        return self._write_metrics(self._tables(), extra)
+
+    def write_outputs(self, extra: dict[str, Any] | None = None, plots: bool = True):
+        """:meth:`write_metrics` and, with ``plots``, :meth:`write_plots`, reading the tables
+        and computing the per-frame metrics once for both; returns the metrics."""
+        tables = self._tables()
+        m = self._write_metrics(tables, extra)
+        if plots:
+            self._write_plots(tables)
+        return m
+
+    def _tables(self) -> _Tables:
+        traj, ref, groups = self.trajectory(), self.reference(), self.groups()
+        per = self.group_series(traj, ref, groups) if len(self.group_names) > 1 else None
+        return _Tables(traj, ref, groups, self.series(traj, ref, groups), per)
+
+    def _write_metrics(self, tables: _Tables, extra: dict[str, Any] | None) -> dict[str, Any]:
         from swarmfield.metrics import group_index, leader_handovers, summarize
         from swarmfield.recovery import recovery_metrics
 
-        traj, ref, groups = self.trajectory(), self.reference(), self.groups()
-        series = self.series(traj, ref, groups)
+        traj, ref, series = tables.traj, tables.ref, tables.series
         path = self.scenario.path
         goal = None if path is None else path.waypoints[-1]
         m: dict[str, Any] = {"scenario": self.scenario.name}
@@ -204,7 +231,11 @@ class Result:
         if self.scenario.swarm.groups is not None:
             names = list(self.group_names)
             g_all = group_index(traj, names)
-            per = self.group_series(traj, ref, groups)
+            per = (
+                tables.per
+                if tables.per is not None
+                else self.group_series(traj, ref, tables.groups)
+            )
             m["groups"] = {
                 name: summarize(
                     per[name],
@@ -270,12 +301,14 @@ class Result:
     def write_plots(self) -> list[Path]:
         """Write ``formation.png``, ``snapshots.png`` and ``metrics.png`` (each atomically)
         and return the paths written."""
-        traj, ref, groups = self.trajectory(), self.reference(), self.groups()
-        per = self.group_series(traj, ref, groups) if len(self.group_names) > 1 else None
+        return self._write_plots(self._tables())
+
+    def _write_plots(self, tables: _Tables) -> list[Path]:
+        traj, ref = tables.traj, tables.ref
         figures = {
             "formation.png": (self.plot(traj=traj, ref=ref).figure, 120),
             "snapshots.png": (self.plot_snapshots(traj=traj, ref=ref).figure, 110),
-            "metrics.png": (self.plot_metrics(self.series(traj, ref, groups), per).figure, 90),
+            "metrics.png": (self.plot_metrics(tables.series, tables.per).figure, 90),
         }
         paths = []
         for name, (fig, dpi) in figures.items():

@@ -342,9 +342,7 @@ def run(
                 extra["error"] = str(failure)
             if rec.manifest["frames"]:
                 try:
-                    result.write_metrics(extra=extra)
-                    if plots:
-                        result.write_plots()
+                    result.write_outputs(extra=extra, plots=plots)
                 except DiskFullError:
                     raise
                 except Exception:
@@ -425,7 +423,7 @@ def _loop(
                 progress(sim.t, total * sc.dt)
         end = sim.state.step
         if stop.signum is None and end % stride == 0 and rec.wants(end):
-            _, diag = sim.evaluate()
+            diag = sim.diagnose()
             _record(rec, sim, sim.state, diag, band)
     except NonFiniteStateError as exc:
         # The state before the failed step is finite: record it if it is due, so that the
@@ -433,7 +431,7 @@ def _loop(
         end = sim.state.step
         if end % stride == 0 and rec.wants(end):
             with np.errstate(all="ignore"):
-                _, diag = sim.evaluate()
+                diag = sim.diagnose()
             _record(rec, sim, sim.state, diag, band)
         return exc
     return None
