@@ -339,7 +339,7 @@ def test_result_shows_inline_in_a_notebook(small, monkeypatch):
         calls["args"] = (run_dir, height)
         return "frame"
 
-    monkeypatch.setattr("swarmfield.viz.notebook.view", fake_view)
+    monkeypatch.setattr("swarmfield.viewer.notebook.view", fake_view)
     assert small.view(height=500) == "frame" and calls["args"] == (small.run_dir, 500)
 
 

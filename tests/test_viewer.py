@@ -226,7 +226,7 @@ def test_browser_3d_and_groups_hover_and_select(browser, run3d, tmp_path):
 def test_notebook_view_embeds_the_page_and_runs_in_its_iframe(browser, run2d):
     import html as htmlmod
 
-    from swarmfield.viz.notebook import view
+    from swarmfield.viewer.notebook import view
 
     frame = view(run2d, height=600)
     tag = frame._repr_html_()

@@ -18,6 +18,7 @@ if _typing.TYPE_CHECKING:
     from pathlib import Path
 
     from swarmfield.result import Result
+    from swarmfield.scenario.feasibility import FeasibilityWarning
     from swarmfield.scenario.schema import Scenario
     from swarmfield.simulation import Simulation
 
@@ -29,11 +30,6 @@ __all__ = [
     "load_scenario",
     "simulate",
 ]
-
-
-class FeasibilityWarning(UserWarning):
-    """A scenario that runs but cannot do what it asks, e.g. more robots than the band holds
-    at the avoidance distance (n × D > band perimeter). Warned once, when it is loaded."""
 
 
 def load_scenario(
@@ -84,6 +80,10 @@ def __getattr__(name: str) -> _typing.Any:
         from swarmfield.scenario.schema import Scenario
 
         return Scenario
+    if name == "FeasibilityWarning":
+        from swarmfield.scenario.feasibility import FeasibilityWarning
+
+        return FeasibilityWarning
     raise AttributeError(f"module 'swarmfield' has no attribute {name!r}")
 
 

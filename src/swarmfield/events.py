@@ -21,16 +21,16 @@ or after its ``at``. Its actions run in the order ``remove``, ``add``, ``scatter
   ``path.start`` s); any other change keeps the centre's progress along its path.
 
 The state functions here are pure (a :class:`SwarmState` in, a new one out); rows are never
-reordered. :func:`apply_event` and :func:`replay_model` are the glue the
-:class:`~swarmfield.simulation.Simulation` hooks call.
+reordered; :func:`apply_event` and :func:`replay_model` (pure too) are what the
+:class:`~swarmfield.simulation.Simulation` hooks call. The parameters over time are
+:mod:`swarmfield.scenario.timeline`.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ValidationError
@@ -38,19 +38,9 @@ from pydantic import BaseModel, ValidationError
 from swarmfield.engine import Model, SwarmState
 from swarmfield.reference import PathReference
 from swarmfield.scenario.build import build_model, placement, rows_for, with_sensing
-from swarmfield.scenario.errors import format_error
-from swarmfield.scenario.load import ScenarioError, validate
-from swarmfield.scenario.schema import (
-    Addition,
-    Event,
-    Scenario,
-    apply_updates,
-    flatten_updates,
-    set_key_problem,
-)
-
-if TYPE_CHECKING:
-    from swarmfield.simulation import Simulation
+from swarmfield.scenario.errors import EventError, format_error
+from swarmfield.scenario.schema import Addition, Event, Scenario, flatten_updates
+from swarmfield.scenario.timeline import base_params, event_step, updated_params
 
 __all__ = [
     "Event",
@@ -68,15 +58,6 @@ __all__ = [
     "scatter_robots",
     "updated_params",
 ]
-
-
-class EventError(ScenarioError):
-    """An event that cannot be applied now (unknown robot, bad key, …); one-line message."""
-
-
-def event_step(at: float, dt: float) -> int:
-    """Index of the step before which an event at ``at`` s is applied: the first t ≥ at."""
-    return max(0, math.ceil((at - 1e-9) / dt))
 
 
 # -- parsing ------------------------------------------------------------------------------------
@@ -186,28 +167,6 @@ def scatter_robots(state: SwarmState, radius: float, rng: np.random.Generator) -
 # -- parameter changes --------------------------------------------------------------------------
 
 
-def base_params(scenario: Scenario) -> Scenario:
-    """The scenario's parameters at t = 0 (the scenario without its events)."""
-    return scenario.model_copy(update={"events": []})
-
-
-def updated_params(params: Scenario, updates: Mapping[str, Any]) -> Scenario:
-    """``params`` with a ``set`` table applied, re-validated as a whole scenario."""
-    flat = flatten_updates(updates)
-    if not flat:
-        raise EventError("set: nothing to set")
-    for key in flat:
-        problem = set_key_problem(key)
-        if problem is not None:
-            raise EventError(f"set: {problem}")
-    data = params.to_dict()
-    data.pop("events", None)
-    try:
-        return validate(apply_updates(data, flat))
-    except ScenarioError as exc:
-        raise EventError(f"set: {exc}") from None
-
-
 def rebuild_model(
     old_params: Scenario, old_model: Model, new_params: Scenario, t: float, keys: Iterable[str]
 ) -> Model:
@@ -239,37 +198,45 @@ def rebuild_model(
 # -- the Simulation hooks -----------------------------------------------------------------------
 
 
-def apply_event(sim: Simulation, event: Event | Mapping[str, Any]) -> None:
-    """Apply ``event`` to ``sim`` now (between steps): remove, add, scatter, then set."""
+def apply_event(
+    state: SwarmState,
+    params: Scenario,
+    model: Model,
+    event: Event | Mapping[str, Any],
+    rng: np.random.Generator,
+    t: float,
+) -> tuple[SwarmState, Scenario, Model]:
+    """The state, parameters and model after applying ``event`` at ``t`` s (between steps):
+    remove, add, scatter, then set. ``rng`` (the run's generator) draws the added and the
+    scattered robots; on an error it is left as it was, and nothing else is changed."""
     e = parse_event(event)
-    rng_state = sim.rng.bit_generator.state
-    try:  # all or nothing: a failing action leaves the state, the model and the rng as they were
-        state = sim.state
+    rng_state = rng.bit_generator.state
+    try:  # all or nothing: a failing action leaves the rng as it was
         if e.remove is not None:
             state = remove_robots(state, e.remove)
         if e.remove_group is not None:
-            state = remove_groups(state, sim.model, e.remove_group)
+            state = remove_groups(state, model, e.remove_group)
         if e.add is not None:
-            rows = addition_state(sim.model, e.add, sim.rng)
+            rows = addition_state(model, e.add, rng)
             first = state.n
-            state = add_robots(state, rows, addition_group(sim.model, e.add))
-            state = with_sensing(sim.model, state, first)
+            state = add_robots(state, rows, addition_group(model, e.add))
+            state = with_sensing(model, state, first)
         if e.scatter is not None:
-            state = scatter_robots(state, e.scatter.radius, sim.rng)
-        params, model = sim.params, sim.model
+            state = scatter_robots(state, e.scatter.radius, rng)
         if e.set is not None:
-            params = updated_params(sim.params, e.set)
-            model = rebuild_model(sim.params, sim.model, params, sim.t, flatten_updates(e.set))
+            new = updated_params(params, e.set)
+            model = rebuild_model(params, model, new, t, flatten_updates(e.set))
+            params = new
     except Exception:
-        sim.rng.bit_generator.state = rng_state
+        rng.bit_generator.state = rng_state
         raise
-    sim.state, sim.params, sim.model = state, params, model
+    return state, params, model
 
 
-def replay_model(sim: Simulation, events: Iterable[Event]) -> None:
-    """Rebuild ``sim.params`` and ``sim.model`` from the parameter changes of ``events`` (already
-    applied, in order), as after a checkpoint restore; ``sim.state`` is not touched."""
-    params = base_params(sim.scenario)
+def replay_model(scenario: Scenario, events: Iterable[Event]) -> tuple[Scenario, Model]:
+    """The parameters and the model after the parameter changes of ``events`` (already
+    applied, in order), as after a checkpoint restore."""
+    params = base_params(scenario)
     model = build_model(params)
     for e in events:
         if e.set is not None:
@@ -277,4 +244,4 @@ def replay_model(sim: Simulation, events: Iterable[Event]) -> None:
             new = updated_params(params, e.set)
             model = rebuild_model(params, model, new, t, flatten_updates(e.set))
             params = new
-    sim.params, sim.model = params, model
+    return params, model

@@ -28,7 +28,6 @@ import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
-from swarmfield.events import base_params, event_step, updated_params
 from swarmfield.fields.formation import FormationParams, plane_basis
 from swarmfield.metrics import (
     FormationSchedule,
@@ -38,6 +37,7 @@ from swarmfield.metrics import (
 )
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.schema import Event, Scenario
+from swarmfield.scenario.timeline import base_params, timeline
 
 #: Default tolerances: band error (ft) and largest/smallest gap.
 BAND_TOL_FT = 0.6
@@ -134,24 +134,6 @@ def frame_recovery(
 
 
 # -- the event timeline -------------------------------------------------------------------------
-
-
-def timeline(
-    scenario: Scenario, events: Sequence[Event] | None = None
-) -> list[tuple[float, Event, Scenario]]:
-    """(time applied s, event, parameters after it) for each event, in time order.
-
-    ``events`` defaults to ``scenario.events``; pass :attr:`Simulation.history` for events
-    applied from a script. The time applied is the first step at or after ``at``.
-    """
-    evs = sorted(scenario.events if events is None else events, key=lambda e: e.at)
-    params = base_params(scenario)
-    out = []
-    for e in evs:
-        if e.set is not None:
-            params = updated_params(params, e.set)
-        out.append((event_step(e.at, scenario.dt) * scenario.dt, e, params))
-    return out
 
 
 def formation_schedule(

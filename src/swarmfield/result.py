@@ -45,7 +45,7 @@ class Result:
         such as :class:`swarmfield.FeasibilityWarning`: they were given when it ran)."""
         import warnings
 
-        from swarmfield import FeasibilityWarning
+        from swarmfield.scenario.feasibility import FeasibilityWarning
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FeasibilityWarning)
@@ -324,11 +324,11 @@ class Result:
 
         return result_png(self)
 
-    def view(self, height: int = 820):  # -> swarmfield.viz.notebook.ViewerFrame
+    def view(self, height: int = 820):  # -> swarmfield.viewer.notebook.ViewerFrame
         """The interactive viewer of this run, embedded in a notebook cell (an iframe of the
         self-contained page ``swarmfield view`` writes; ``height`` in px). ``.save(PATH)``
         writes the page to a file."""
-        from swarmfield.viz.notebook import view
+        from swarmfield.viewer.notebook import view
 
         return view(self.run_dir, height=height)
 

@@ -152,7 +152,7 @@ class Simulation:
             and events.event_step(self.events[self.event_index].at, dt) <= self.state.step
         ):
             e = self.events[self.event_index]
-            events.apply_event(self, e)
+            self._apply(e)
             self.history.append(e.model_copy(update={"at": self.t}))
             applied.append(e)
             self.event_index += 1
@@ -162,7 +162,7 @@ class Simulation:
         """After restoring a checkpoint: re-apply the model part of the first ``event_index``
         events (parameter changes) without touching the restored state."""
         done = self.events[:event_index]
-        events.replay_model(self, done)
+        self.params, self.model = events.replay_model(self.scenario, done)
         dt = self.scenario.dt
         self.history = [e.model_copy(update={"at": events.event_step(e.at, dt) * dt}) for e in done]
         self.event_index = event_index
@@ -195,9 +195,14 @@ class Simulation:
         if not isinstance(data, Event):
             data = {"at": self.t, **{k: v for k, v in dict(data).items() if k != "at"}}
         e = events.parse_event(data).model_copy(update={"at": self.t})
-        events.apply_event(self, e)
+        self._apply(e)
         self.history.append(e)
         return e
+
+    def _apply(self, e: Event) -> None:
+        self.state, self.params, self.model = events.apply_event(
+            self.state, self.params, self.model, e, self.rng, self.t
+        )
 
     def remove(self, ids: Iterable[int] | int) -> None:
         """Mark robots ``ids`` lost now (they stay in the state, frozen; ids are not reused)."""

@@ -1,4 +1,7 @@
-"""Scenario files: the schema, loading (TOML/YAML/presets/overrides) and building the engine."""
+"""Scenario files: the schema (:mod:`.schema`), one-line errors (:mod:`.errors`), validation
+(:mod:`.validate`), the parameters over the events (:mod:`.timeline`), feasibility warnings
+(:mod:`.feasibility`), loading TOML/YAML/presets/overrides (:mod:`.load`) and building the
+engine (:mod:`.build`)."""
 
 from swarmfield.scenario.load import (
     ScenarioError,

@@ -15,7 +15,7 @@ from swarmfield.fields.attraction import AttractionParams
 from swarmfield.fields.avoidance import AvoidanceParams
 from swarmfield.fields.formation import FormationParams
 from swarmfield.reference import FixedReference, PathReference, Reference
-from swarmfield.scenario.load import ScenarioError
+from swarmfield.scenario.errors import ScenarioError
 from swarmfield.scenario.schema import Avoidance, Formation, Scenario, Spawn
 from swarmfield.sensing import SensingParams, initial_estimates
 from swarmfield.vehicles import make_vehicle, vehicle_parameters

@@ -1,5 +1,8 @@
 """One-line messages for scenario problems: the key path, the value, what is allowed.
 
+:class:`ScenarioError` is every such problem (:class:`EventError`: an event that cannot be
+applied when it is due).
+
 :func:`format_error` turns a pydantic ``ValidationError`` into one line, with a "did you mean"
 for unknown keys and values (:func:`did_you_mean`) and values shown short (:func:`show`).
 """
@@ -15,6 +18,14 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from swarmfield.scenario.schema import Scenario
+
+
+class ScenarioError(ValueError):
+    """A scenario (file, preset, dict or override) that cannot be used; one-line message."""
+
+
+class EventError(ScenarioError):
+    """An event that cannot be applied now (unknown robot, bad key, …); one-line message."""
 
 
 def did_you_mean(word: str, options: Iterable[str]) -> str:

@@ -5,21 +5,14 @@ rejects duplicate keys); nothing is ever evaluated or unpickled, and a YAML tag 
 ``!!python/object`` is refused. Every problem becomes a :class:`ScenarioError` whose message is
 one line naming the key path, the value and what is allowed.
 
-Validation is strict at this boundary: a string is not a number (``dt = "0.01"``), a boolean
-is not a number (``dt = true``) and a number is not a boolean. After the schema, the checks
-that need a built part run here too, so that a scenario that validates also runs: the vehicle
-takes every ``[vehicle]`` key given, ``dt`` is within the vehicle's ``max_dt``, and an exact
-neighbour sum (``avoidance.tol = 0``) has an algorithm that can do it.
-
-A scenario that is valid but cannot do what it asks is loaded with a
-:class:`swarmfield.FeasibilityWarning` (not an error: it may be what the user studies): more
-robots than the band holds at the avoidance distance, n × D > the band's perimeter, at the
-start or after an event (:func:`feasibility_problems`).
+Every scenario loaded is validated (:mod:`swarmfield.scenario.validate`: strictly, then the
+checks that need a built part, so that a scenario that validates also runs). A scenario that
+is valid but cannot do what it asks is loaded with a :class:`swarmfield.FeasibilityWarning`
+(:mod:`swarmfield.scenario.feasibility`).
 """
 
 from __future__ import annotations
 
-import math
 import re
 import tomllib
 import warnings
@@ -28,18 +21,26 @@ from importlib import resources
 from pathlib import Path as FsPath
 from typing import Any
 
-import numpy as np
 import yaml
-from pydantic import ValidationError
 
-from swarmfield import FeasibilityWarning
-from swarmfield.scenario.errors import did_you_mean, format_error, show
+from swarmfield.scenario.errors import ScenarioError, did_you_mean, show
+from swarmfield.scenario.feasibility import FeasibilityWarning, feasibility_problems
 from swarmfield.scenario.schema import Scenario
+from swarmfield.scenario.validate import check_runnable, validate
 
-
-class ScenarioError(ValueError):
-    """A scenario (file, preset, dict or override) that cannot be used; one-line message."""
-
+__all__ = [
+    "ScenarioError",
+    "apply_overrides",
+    "check_runnable",
+    "feasibility_problems",
+    "load_scenario",
+    "parse_override",
+    "preset_names",
+    "preset_path",
+    "preset_summary",
+    "read_file",
+    "validate",
+]
 
 PRESET_PACKAGE = "swarmfield.scenario.presets"
 #: Scenario files larger than this are refused before parsing (10⁵ robots need ~4 MB).
@@ -261,162 +262,3 @@ def load_scenario(
     for problem in feasibility_problems(sc):
         warnings.warn(problem, FeasibilityWarning, stacklevel=2)
     return sc
-
-
-def feasibility_problems(sc: Scenario) -> list[str]:
-    """Why a band cannot hold its robots at the avoidance distance, once per time it happens:
-    at the start and after each event. A group's robots share a band with every group of
-    the same formation; with n robots on it at a fixed ``avoidance.distance`` D (ft), a ring
-    of perimeter P (ft; :func:`swarmfield.fields.formation.band_perimeter`) needs n × D ≤ P,
-    a shell of area A (ft²) needs n ≤ A / (√3/2 · D²) (the triangular lattice). D = "auto"
-    is feasible by construction; no band (limiting functions off) or no robot avoidance has
-    nothing to check.
-    """
-    from swarmfield.fields.formation import band_area, band_perimeter, ring_radius
-    from swarmfield.recovery import timeline
-    from swarmfield.scenario.build import formation_params
-
-    seen: set[tuple] = set()
-    names = sc.swarm.group_names
-
-    def check(params: Scenario, counts: list[int], when: str) -> list[str]:
-        out = []
-        forms = [params.group_formation(k) for k in range(len(names))]
-        for k in range(len(names)):
-            a = params.group_avoidance(k)
-            if not a.enabled or a.distance == "auto" or a.distance is None:
-                continue
-            n = sum(c for c, f in zip(counts, forms, strict=True) if f == forms[k])
-            if n < 2 or counts[k] == 0:
-                continue
-            form = formation_params(params, forms[k])
-            r = ring_radius(form)
-            if r <= 0:
-                continue
-            d = float(a.distance)
-            who = "" if sc.swarm.groups is None else f"group {names[k]!r}: "
-            if form.shape == "shell" and form.dim == 3:
-                area = band_area(form)
-                most = int(area / (np.sqrt(3.0) / 2.0 * d * d))
-                if n <= most or (n, d, area) in seen:
-                    continue
-                seen.add((n, d, area))
-                out.append(
-                    f"{when}{who}{n} robots at avoidance.distance = {d:g} ft need "
-                    f"{n * np.sqrt(3.0) / 2.0 * d * d:.4g} ft² of shell, but the shell "
-                    f"(r* = {r:.4g} ft) is {area:.4g} ft²: at most {most} can keep {d:g} ft "
-                    "apart on it; lower the count or avoidance.distance, raise formation.d_c, "
-                    'or use avoidance.distance = "auto"'
-                )
-                continue
-            perimeter = band_perimeter(form)
-            if n * d <= perimeter or (n, d, perimeter) in seen:
-                continue
-            seen.add((n, d, perimeter))
-            out.append(
-                f"{when}{who}{n} robots at avoidance.distance = {d:g} ft need {n * d:.4g} ft of "
-                f"band, but the band (r* = {r:.4g} ft) is {perimeter:.4g} ft around: they "
-                f"cannot keep {d:g} ft apart on it (at most {int(perimeter // d)} can); lower "
-                "swarm.count or avoidance.distance, raise formation.d_c, or use "
-                'avoidance.distance = "auto"'
-            )
-        return out
-
-    if sc.swarm.groups is None:
-        counts = [sc.swarm.n]
-        group_of = [0] * sc.swarm.n
-    else:
-        counts = [g.n for g in sc.swarm.groups]
-        group_of = [k for k, g in enumerate(sc.swarm.groups) for _ in range(g.n)]
-    problems = check(sc, counts, "")
-    try:
-        tl = timeline(sc)
-    except ScenarioError:  # an event that cannot be applied is reported when it is
-        return problems
-    for k, (t, e, params) in enumerate(tl):
-        for i in e.remove or ():
-            if i < len(group_of) and counts[group_of[i]] > 0:
-                counts[group_of[i]] -= 1
-        for name in e.remove_group or ():
-            if name in names:
-                counts[names.index(name)] = 0
-        if e.add is not None:
-            g = names.index(e.add.group) if e.add.group in names else 0
-            counts[g] += e.add.n
-            group_of += [g] * e.add.n
-        problems += check(params, counts, f"after event {k} (t = {t:g} s): ")
-    return problems
-
-
-def validate(data: Mapping[str, Any]) -> Scenario:
-    """Validate a dict against the schema (strictly: no string or boolean taken for a number)
-    and the checks that need the vehicle; raise :class:`ScenarioError` with one line."""
-    if not isinstance(data, Mapping):
-        raise ScenarioError(f"scenario: expected a table of keys, not {type(data).__name__}")
-    data = _plain(data)
-    try:
-        sc = Scenario.model_validate(data, strict=True).resolved()
-    except ValidationError as exc:
-        raise ScenarioError(format_error(exc, data)) from None
-    check_runnable(sc)
-    return sc
-
-
-def _plain(x: Any) -> Any:
-    """Plain data: mappings as dicts, tuples as lists, numpy scalars and arrays as Python
-    numbers and lists (so that strict validation judges values, not their container types)."""
-    if isinstance(x, Mapping):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_plain(v) for v in x]
-    if type(x).__module__ == "numpy" and hasattr(x, "tolist"):
-        return _plain(x.tolist())
-    return x
-
-
-def check_runnable(sc: Scenario) -> None:
-    """The checks beyond the schema: ``[vehicle]`` keys, dt against the vehicle's max_dt, and
-    the neighbour algorithm for ``avoidance.tol``. Raises :class:`ScenarioError`."""
-    from swarmfield.vehicles import make_vehicle, vehicle_parameters
-
-    name = sc.swarm.vehicle
-    given = sc.vehicle.model_dump(exclude_none=True)
-    allowed = set(vehicle_parameters(name))
-    takes = [
-        k for k in type(sc.vehicle).model_fields if (k[:-4] if k.endswith("_deg") else k) in allowed
-    ]
-    for key in given:
-        param = key[:-4] if key.endswith("_deg") else key
-        if param not in allowed:
-            raise ScenarioError(
-                f"vehicle.{key} = {show(given[key])}: not a parameter of the {name!r} vehicle "
-                f"(swarm.vehicle); {name!r} takes {', '.join(takes) or 'no parameters'}"
-            )
-    params = {(k[:-4] if k.endswith("_deg") else k): v for k, v in given.items()}
-    if "steer_limit" in params:
-        params["steer_limit"] = math.radians(params["steer_limit"])
-    try:
-        vehicle = make_vehicle(name, **params)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"vehicle: {exc}") from None
-    max_dt = float(vehicle.max_dt)
-    if sc.dt > max_dt:
-        raise ScenarioError(
-            f"dt = {show(sc.dt)}: must be <= {max_dt:.6g} s, the largest step the "
-            f"{name!r} vehicle integrates stably (see its max_dt)"
-        )
-    a = sc.avoidance
-    if a.enabled and a.tol == 0.0 and a.normal != "literal":
-        if a.algorithm == "celllist" or (a.algorithm == "auto" and _max_robots(sc) > 256):
-            raise ScenarioError(
-                f'avoidance.tol = 0: an exact sum needs avoidance.algorithm = "allpairs" '
-                f"(got {a.algorithm!r} with up to {_max_robots(sc)} robots); or give tol > 0"
-            )
-
-
-def _max_robots(sc: Scenario) -> int:
-    n = sc.swarm.n
-    for e in getattr(sc, "events", None) or ():
-        add = getattr(e, "add", None)
-        n += add.n if add is not None else 0
-    return n

@@ -480,17 +480,16 @@ def apply_updates(data: dict[str, Any], updates: Any) -> dict[str, Any]:
 
 
 def check_events(sc: Scenario) -> None:
-    """Validate ``sc.events`` in time order against the swarm and every parameter change.
+    """Validate ``sc.events`` in time order against the swarm (robot ids, groups, the keys
+    a ``set`` may change); the values a ``set`` gives are validated with the whole scenario
+    (:func:`swarmfield.scenario.validate.check_set_events`).
 
     Raises ValueError naming the event (``events[k]``, its index in the file) and the key.
     """
-    from swarmfield.scenario.load import ScenarioError, validate
-
     order = sorted(range(len(sc.events)), key=lambda k: sc.events[k].at)
     count = sc.swarm.n
     groups = sc.swarm.group_names
     removed: set[int] = set()
-    params: dict[str, Any] | None = None
     for k in order:
         e, where = sc.events[k], f"events[{k}]"
         if e.at >= sc.duration:
@@ -516,14 +515,6 @@ def check_events(sc: Scenario) -> None:
                 problem = set_key_problem(key)
                 if problem is not None:
                     raise ValueError(f"{where}.set: {problem}")
-            if params is None:
-                params = sc.model_dump(mode="json", exclude_none=True)
-                params.pop("events", None)
-            params = apply_updates(params, e.set)
-            try:
-                validate(params)
-            except ScenarioError as exc:
-                raise ValueError(f"{where}.set: {exc}") from None
 
 
 class Scenario(_Table):

@@ -1,20 +1,14 @@
-"""A run in a Jupyter notebook: its figure inline, and the viewer embedded in the output.
+"""A run's figure in a Jupyter notebook.
 
 ``Result._repr_png_`` returns :func:`result_png` (the Fig. 4-style plot), so a ``Result`` as
-the last expression of a cell shows its figure; ``Result.view()`` returns :func:`view`, an
-object whose ``_repr_html_`` embeds the viewer page (see :mod:`swarmfield.viewer`) in an
-iframe, self-contained like the file ``swarmfield view`` writes.
+the last expression of a cell shows its figure. The viewer embedded in a cell is
+:func:`swarmfield.viewer.notebook.view` (``Result.view()``).
 """
 
 from __future__ import annotations
 
-import html
 import io
-from pathlib import Path
 from typing import Any
-
-#: Height (px) of the embedded viewer.
-VIEW_HEIGHT = 820
 
 
 def figure_png(figure: Any, dpi: float = 100.0) -> bytes:
@@ -27,33 +21,3 @@ def figure_png(figure: Any, dpi: float = 100.0) -> bytes:
 def result_png(result: Any, dpi: float = 100.0) -> bytes:
     """The figure of a :class:`swarmfield.Result` (its ``plot()``) as PNG bytes."""
     return figure_png(result.plot().figure, dpi=dpi)
-
-
-class ViewerFrame:
-    """The viewer page of a run, shown inline by Jupyter (``_repr_html_``: an iframe whose
-    ``srcdoc`` is the whole page) and saved with :meth:`save`."""
-
-    def __init__(self, page: str, height: int = VIEW_HEIGHT) -> None:
-        self.html = page
-        self.height = int(height)
-
-    def _repr_html_(self) -> str:
-        return (
-            f'<iframe srcdoc="{html.escape(self.html, quote=True)}" '
-            f'style="width: 100%; height: {self.height}px; border: 0" '
-            'title="swarmfield viewer"></iframe>'
-        )
-
-    def save(self, path: str | Path) -> Path:
-        """Write the page to ``path`` (atomically) and return it."""
-        from swarmfield.record.atomic import atomic_write_text
-
-        atomic_write_text(path, self.html)
-        return Path(path)
-
-
-def view(run_dir: str | Path, height: int = VIEW_HEIGHT) -> ViewerFrame:
-    """The viewer of the run in ``run_dir``, for display in a notebook."""
-    from swarmfield.viewer import viewer_html
-
-    return ViewerFrame(viewer_html(run_dir), height=height)

@@ -212,18 +212,19 @@ def _scenario_band(run_dir: Path) -> tuple[float, float] | None:
     import warnings
 
     try:
-        from swarmfield.result import Result
+        from swarmfield.fields.formation import ring_radius
         from swarmfield.scenario.build import build_formation
+        from swarmfield.scenario.load import load_scenario
         from swarmfield.viz.formation import band_outline
 
-        result = Result(run_dir)
         with warnings.catch_warnings():  # the run's own load already reported them
             warnings.simplefilter("ignore")
-            ring = float(result.ring_radius)
+            formation = build_formation(load_scenario(run_dir / "scenario.toml"))
+        ring = float(ring_radius(formation))
         if not ring > 0:
             return None
         # The outline at s = 0 and s = π/2 lies on the two semi-axes.
-        pts = band_outline(np.zeros(2), 0.0, build_formation(result.scenario), ring, n=5)
+        pts = band_outline(np.zeros(2), 0.0, formation, ring, n=5)
         return float(pts[0, 0]), float(pts[1, 1])
     except Exception:
         return None
