@@ -123,6 +123,19 @@ def test_frame_metrics_of_a_known_formation():
     assert m["across_width_ft"] == pytest.approx(local[:, 1].max() - local[:, 1].min(), abs=1e-9)
 
 
+def test_a_round_formation_has_no_long_axis():
+    # Evenly on a circle the principal axes are degenerate: an angle there would be noise
+    # (paper-circle's ring read 44.9° "from the track"). Slightly elongated, it has one.
+    center = np.array([5.0, 7.0])
+    ring = ellipse_points(10.0, 10.0, 10) + center
+    m = M.frame_metrics(ring, center, 0.0, ELLIPSE, 10.0)
+    assert m["shape_ratio"] == pytest.approx(1.0, abs=1e-9)
+    assert np.isnan(m["shape_long_axis_deg"])
+    oval = ellipse_points(10.0, 12.0, 10) + center
+    m = M.frame_metrics(oval, center, 0.0, ELLIPSE, 10.0)
+    assert m["shape_long_axis_deg"] == pytest.approx(90.0, abs=1e-6)
+
+
 def test_frame_metrics_ring():
     th = 2 * np.pi * np.arange(10) / 10
     xy = 10.0 * np.stack([np.cos(th), np.sin(th)], axis=1)

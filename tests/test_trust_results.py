@@ -266,3 +266,16 @@ def test_plots_of_hand_made_recordings_mark_lost_robots():
 
     r, d_c, bx, by = band_axes(form)
     assert (d_c, bx, by) == (10.0, r, r) and r == pytest.approx(R10, abs=1e-4)
+
+
+def test_metrics_png_of_a_round_formation_on_a_path_has_no_long_axis_panel(tmp_path):
+    # uav-ring-3d: a round ring that climbs along a path. Its principal axes point anywhere
+    # (the panel was noise between 0° and 90°); an elongated formation keeps the panel.
+    ring = run("uav-ring-3d", tmp_path / "r", overrides=["duration=1.0"], plots=False)
+    titles = [ax.get_title() for ax in ring.plot_metrics().axes]
+    assert not ring.elongated and "long axis vs. path" not in titles
+    assert "path tracking" in titles and "angular gaps" in titles
+    oval = run("paper-trajectory", tmp_path / "p", overrides=["duration=1.0"], plots=False)
+    assert oval.elongated and "long axis vs. path" in [
+        a.get_title() for a in oval.plot_metrics().axes
+    ]

@@ -284,3 +284,14 @@ def test_series_panels_for_3d_runs():
     titles = [p[0] for p in panels_for(shell, path=False)]
     assert NN_PANEL in panels_for(shell, path=False) and "angular gaps" not in titles
     assert panels_for(pd.DataFrame(), path=True) == PANELS
+
+
+def test_a_round_formation_on_a_path_shows_its_gaps_not_a_long_axis():
+    from swarmfield.viz.series import panels_for
+
+    round_ = pd.DataFrame({"shape_ratio": [1.0, 1.02], "shape_long_axis_deg": [np.nan, np.nan]})
+    oval = pd.DataFrame({"shape_ratio": [3.0, 3.1], "shape_long_axis_deg": [88.0, 89.0]})
+    assert "long axis vs. path" in [p[0] for p in panels_for(oval)]
+    titles = [p[0] for p in panels_for(round_)]
+    assert "long axis vs. path" not in titles and "angular gaps" in titles
+    assert "path tracking" in titles

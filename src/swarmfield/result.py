@@ -296,7 +296,22 @@ class Result:
             path=self.moving,
             title=self.scenario.name,
             groups=groups,
+            long_axis=self.elongated,
         )
+
+    @property
+    def elongated(self) -> bool:
+        """Whether any formation in force over the run has a long axis (its band's in-plane
+        semi-axes differ by at least :data:`swarmfield.metrics.frame.ELONGATED_RATIO`)."""
+        from swarmfield.fields.formation import band_axes
+        from swarmfield.metrics.frame import ELONGATED_RATIO
+
+        for schedule in self.formation_schedules.values():
+            for form in schedule.params:
+                a, b = sorted(band_axes(form)[:2])
+                if form.shape != "shell" and b >= ELONGATED_RATIO * a:
+                    return True
+        return False
 
     def write_plots(self) -> list[Path]:
         """Write ``formation.png``, ``snapshots.png`` and ``metrics.png`` (each atomically)

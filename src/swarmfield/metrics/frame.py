@@ -20,6 +20,10 @@ SPEED_LIMIT_TOL = 0.05
 STEER_LIMIT_TOL = float(np.deg2rad(1.0))
 #: "Near the band" for the coverage metric: |ρ − r*| ≤ this fraction of r*.
 COVERAGE_TOL = 0.15
+#: The long axis of the robots' spread has a direction only if the spread is elongated: its
+#: semi-axes' ratio at least this (below it ``shape_long_axis_deg`` is NaN: a ring's principal
+#: axes are set by where its few robots happen to be).
+ELONGATED_RATIO = 1.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -269,7 +273,8 @@ def frame_metrics(
         out["shape_major_ft"] = a
         out["shape_minor_ft"] = b
         out["shape_ratio"] = a / b if b > 0 else float("inf")
-        out["shape_long_axis_deg"] = axis_to_track_deg(ang)
+        elongated = b > 0 and a / b >= ELONGATED_RATIO
+        out["shape_long_axis_deg"] = axis_to_track_deg(ang) if elongated else float("nan")
     # Bearings in each ring's scaled plane coordinates: even spacing on the band reads even.
     gaps = angular_gaps(geo.bearing[ring])
     if gaps.size:

@@ -116,25 +116,37 @@ CIRCLING_PANELS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
 )
 
 
-def panels_for(series: pd.DataFrame, path: bool = True) -> tuple:
-    """The panels for ``series``: :data:`PANELS` (``path``) or :data:`CIRCLING_PANELS`; a 3D
+def panels_for(series: pd.DataFrame, path: bool = True, long_axis: bool | None = None) -> tuple:
+    """The panels for ``series``: :data:`PANELS` (``path``) or :data:`CIRCLING_PANELS`, the
+    angular gaps instead of the long axis for a round formation (``long_axis`` False; None:
+    a formation whose long axis was never measured,
+    :data:`swarmfield.metrics.frame.ELONGATED_RATIO`); a 3D
     ring's :data:`PLANE_PANEL` replaces the shape panel; a shell's :data:`NN_CV_PANEL`,
     :data:`NN_PANEL` and :data:`CENTROID_PANEL` replace the gap-uniformity, angular-gap (or
     long-axis) and shape panels, which mean nothing on a surface; an estimated centre's
     :data:`ESTIMATE_PANEL` replaces the speed panel."""
     panels = list(PANELS if path else CIRCLING_PANELS)
     titles = [p[0] for p in panels]
+    if long_axis is None:  # from the data: a long axis measured in some frame
+        long_axis = "shape_ratio" not in series or _measured(series, "shape_long_axis_deg")
+    if path and not long_axis:
+        panels[titles.index("long axis vs. path")] = CIRCLING_PANELS[5]
+        titles = [p[0] for p in panels]
     if "plane_offset_max_ft" in series:
         panels[titles.index("shape")] = PLANE_PANEL
     if "nn_distance_cv" in series:
         panels[titles.index("band occupancy, gap uniformity")] = NN_CV_PANEL
-        gaps = "long axis vs. path" if path else "angular gaps"
+        gaps = "long axis vs. path" if "long axis vs. path" in titles else "angular gaps"
         panels[titles.index(gaps)] = NN_PANEL
         if "plane_offset_max_ft" not in series:
             panels[titles.index("shape")] = CENTROID_PANEL
     if "center_estimate_error_max_ft" in series:
         panels[titles.index("speed")] = ESTIMATE_PANEL
     return tuple(panels)
+
+
+def _measured(series: pd.DataFrame, column: str) -> bool:
+    return column in series and bool(np.isfinite(series[column].to_numpy(float)).any())
 
 
 @dataclass
@@ -198,6 +210,7 @@ def plot_metrics(
     axes: Sequence[Axes] | None = None,
     path: bool = True,
     groups: Mapping[str, pd.DataFrame] | None = None,
+    long_axis: bool | None = None,
 ) -> SeriesPlot:
     """Every panel of :func:`panels_for` (:data:`PANELS`, or with ``path=False``
     :data:`CIRCLING_PANELS`) on a grid, or on the given ``axes``, one per panel.
@@ -207,9 +220,10 @@ def plot_metrics(
     frame) or, for a series without it, the constant ``band_tol`` (ft). ``groups`` (each
     group's series, :func:`swarmfield.metrics.group_series`) adds every group's band error
     rms to the formation panel and its min separation to the spacing panel, dashed in the
-    group's colour (:func:`swarmfield.viz.formation.group_styles`).
+    group's colour (:func:`swarmfield.viz.formation.group_styles`). ``long_axis``: whether
+    the formation is elongated (see :func:`panels_for`).
     """
-    panels = panels_for(series, path)
+    panels = panels_for(series, path, long_axis)
     if axes is None:
         fig = Figure(figsize=(10.0, 9.0), layout="constrained")
         grid = fig.subplots(4, 2, sharex=True)
