@@ -192,3 +192,32 @@ def test_field_plot_of_a_3d_scenario_is_the_horizontal_slice_through_the_centre(
     assert v[0, 0] < 0 and abs(v[0, 1]) < 1e-12
     assert v[1, 1] > 0 and abs(v[1, 0]) < 1e-12
     assert v[2, 0] > 0
+
+
+def test_replay_draws_a_tilted_ring_in_its_plane_and_a_shell_outline_from_the_side(tmp_path):
+    from swarmfield.fields.formation import plane_basis
+    from swarmfield.viewer.payload import build_payload
+    from swarmfield.viz.replay import band_view, load_replay
+
+    res = run("uav-ring-3d", tmp_path / "ring", overrides=["duration=1.0"], plots=False)
+    rp = load_replay(res.run_dir)
+    k = rp.t.size - 1
+    normal = np.array([0.0, math.sin(math.radians(30.0)), math.cos(math.radians(30.0))])
+    h = rp.center_heading[k]
+    rot = np.array([[math.cos(h), -math.sin(h), 0.0], [math.sin(h), math.cos(h), 0.0], [0, 0, 1]])
+    top, side = band_view(rp, k, (0, 1)), band_view(rp, k, (0, 2))
+    # Together the two views give the 3D curve: every point on the tilted plane at r*.
+    pts = np.column_stack([top[:, 0], top[:, 1], side[:, 1]]) - rp.center[k]
+    np.testing.assert_allclose(side[:, 0], top[:, 0])
+    np.testing.assert_allclose(pts @ (rot @ normal), 0.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(pts, axis=1), res.ring_radius, rtol=1e-6)
+    # Tilted 30°, the ring spans 2 r* sin 30° in height (96 points: to the sampling).
+    e1, e2, _ = plane_basis(normal)
+    assert np.ptp(side[:, 1]) == pytest.approx(2 * res.ring_radius * 0.5, rel=1e-3)
+    data = build_payload(res.run_dir)
+    np.testing.assert_allclose(data["band_w"][k], res.ring_radius * e2, atol=1e-5)
+
+    shell = run("uav-shell-3d", tmp_path / "shell", overrides=["duration=0.5"], plots=False)
+    rp = load_replay(shell.run_dir)
+    out = band_view(rp, 0, (0, 2)) - rp.center[0][[0, 2]]
+    np.testing.assert_allclose(np.hypot(out[:, 0], out[:, 1]), shell.ring_radius, rtol=1e-6)

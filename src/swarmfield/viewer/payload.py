@@ -50,6 +50,8 @@ SUMMARY_KEYS = (
     "final_band_fraction",
     "final_alive_count",
     "time_to_converge_s",
+    "final_center_estimate_error_max_ft",
+    "leader_handover_count",
 )
 SERIES_LABELS = {
     "center_distance_ft": ("distance to centre, mean", "ft"),
@@ -133,6 +135,11 @@ def replay_payload(rp: Replay, run_dir: Path | None = None) -> dict[str, Any]:
         "center_heading": _floats(rp.center_heading),
         "attract": [_floats(a) for a in rp.attract],
         "band": [_floats(b) for b in rp.band],
+        # 3D: the band's semi-axis vectors in the formation frame and a shell's height
+        # (swarmfield.viz.replay.band_view draws the same curve).
+        "band_u": [_floats(u) for u in rp.band_u] if rp.is3d else None,
+        "band_w": [_floats(w) for w in rp.band_w] if rp.is3d else None,
+        "band_c": _floats(rp.band_c) if rp.is3d else None,
         "obstacles": [[*map(float, c), float(r)] for c, r in rp.obstacles],
         "events": [[at, label] for at, label in rp.events],
         "waypoints": None if rp.waypoints is None else rp.waypoints.tolist(),

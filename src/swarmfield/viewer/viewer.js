@@ -83,8 +83,10 @@
     var c0 = D.center[k], c1 = D.center[k1];
     var c = c0.map(function (v, j) { return lerp(v, c1[j]); });
     var h = angleLerp(D.center_heading[k] || 0, D.center_heading[k1] || 0, a);
-    var at = D.attract[a < 0.5 ? k : k1], band = D.band[a < 0.5 ? k : k1];
-    return { c: c, h: h, attract: at, band: band };
+    var near = a < 0.5 ? k : k1;
+    var at = D.attract[near], band = D.band[near];
+    var shape = D.band_u ? { u: D.band_u[near], w: D.band_w[near], c: D.band_c[near] } : null;
+    return { c: c, h: h, attract: at, band: band, shape: shape };
   }
 
   // -- drawing -------------------------------------------------------------------------------
@@ -211,8 +213,10 @@
       ctx.moveTo(lx - d, ly + d); ctx.lineTo(lx + d, ly - d);
     }
     ctx.stroke();
-    // the band (top view), the centre and the attractive point
-    if (v.main && ref.band && ref.band[0] && ref.band[1]) {
+    // the band, the centre and the attractive point
+    if (ref.shape) {
+      bandCurve(ctx, v, ref);
+    } else if (v.main && ref.band && ref.band[0] && ref.band[1]) {
       ctx.strokeStyle = "#000"; ctx.lineWidth = 1; ctx.setLineDash([2, 3]);
       ctx.beginPath();
       ctx.ellipse(sx(v, ref.c[0]), sy(v, ref.c[1]), ref.band[0] * v.s, ref.band[1] * v.s,
@@ -241,6 +245,32 @@
       ctx.fillStyle = "#222"; ctx.font = "12px ui-monospace, monospace";
       ctx.fillText("t = " + state.t.toFixed(1) + " s", 30, 16);
     }
+  }
+  // A 3D band: centre + R(heading)(u cos s + w sin s) on the view's axes; a shell seen from
+  // the side is its outline (horizontal extent along the view's axis, height c).
+  function bandCurve(ctx, v, ref) {
+    var u = ref.shape.u, w = ref.shape.w, hc = ref.shape.c;
+    if (!u || !w || u[0] === null || w[0] === null) return;
+    var ch = Math.cos(ref.h), sh = Math.sin(ref.h);
+    function turn(p) { return [ch * p[0] - sh * p[1], sh * p[0] + ch * p[1], p[2]]; }
+    var ru = turn(u), rw = turn(w), c = [ref.c[0], ref.c[1], ref.c.length > 2 ? ref.c[2] : 0];
+    if (Math.hypot(ru[0], ru[1], ru[2]) === 0 || Math.hypot(rw[0], rw[1], rw[2]) === 0) return;
+    ctx.strokeStyle = "#000"; ctx.lineWidth = 1; ctx.setLineDash([2, 3]);
+    ctx.beginPath();
+    var n = 96, side = hc !== null && hc !== undefined && (v.a === 2 || v.b === 2);
+    var horiz = v.b === 2 ? v.a : v.b, ext = Math.hypot(ru[horiz], rw[horiz]);
+    for (var i = 0; i <= n; i++) {
+      var s = 2 * Math.PI * i / n, cs = Math.cos(s), sn = Math.sin(s), p;
+      if (side) {
+        p = c.slice(); p[horiz] = c[horiz] + ext * cs; p[2] = c[2] + hc * sn;
+      } else {
+        p = [0, 1, 2].map(function (j) { return c[j] + ru[j] * cs + rw[j] * sn; });
+      }
+      var px = sx(v, p[v.a]), py = sy(v, p[v.b]);
+      if (i) ctx.lineTo(px, py); else ctx.moveTo(px, py);
+    }
+    ctx.stroke();
+    ctx.setLineDash([]);
   }
   // a light grid every "nice" number of feet, labelled along the bottom and the left
   function grid(ctx, v) {

@@ -28,7 +28,7 @@ from matplotlib.patches import Circle, Rectangle
 from matplotlib.path import Path as MplPath
 from matplotlib.transforms import IdentityTransform
 
-from swarmfield.viz.replay import Replay, extent, load_replay, spread
+from swarmfield.viz.replay import Replay, band_view, extent, load_replay, spread
 
 #: Frames an animation has at most by default (evenly spread over the run).
 MAX_FRAMES = 300
@@ -76,6 +76,7 @@ class Scene:
     group: np.ndarray
     side: Any = None
     side_center: Line2D | None = None
+    side_band: Line2D | None = None
     trail_s: float = 5.0
     trail_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     glyph: float = 6.0
@@ -85,7 +86,7 @@ class Scene:
         """The artists redrawn every frame, in drawing order."""
         arts = [self.trails, self.robots, self.lost, self.band, self.center, self.attract]
         if self.side is not None:
-            arts += [self.side, self.side_center]
+            arts += [self.side_band, self.side, self.side_center]
         return arts + [self.clock, self.caption, self.cursor]
 
     def update(self, k: int) -> None:
@@ -122,6 +123,7 @@ class Scene:
             self.side.set_offsets(np.stack([rp.x[k, live], rp.z[k, live]], axis=1))
             self.side.set_facecolor(self.colors[self.group[live]])
             self.side_center.set_data([cx], [rp.center[k, 2]])
+            self.side_band.set_data(*band_view(rp, k, (0, 2)).T)
         self.clock.set_text(f"t = {rp.t[k]:6.1f} s / {rp.duration:.1f} s   {int(live.sum())} alive")
         recent = [
             f"t = {at:g} s: {lbl}"
@@ -168,18 +170,10 @@ def polylines(xy: np.ndarray) -> MplPath:
 
 
 def band_points(rp: Replay, k: int, n: int = 96) -> np.ndarray:
-    """The band of frame ``k``: (n, 2) points (ft) of the ellipse with the recorded semi-axes
-    turned by the formation heading about the centre; NaN when there is no band."""
-    a, b = rp.band[k]
-    if not (np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0):
-        return np.full((1, 2), np.nan)
-    s = np.linspace(0.0, 2.0 * np.pi, n)
-    h = rp.center_heading[k]
-    ex, ey = a * np.cos(s), b * np.sin(s)
-    c, sn = np.cos(h), np.sin(h)
-    return np.stack(
-        [rp.center[k, 0] + c * ex - sn * ey, rp.center[k, 1] + sn * ex + c * ey], axis=1
-    )
+    """The band of frame ``k`` in the top view: (n, 2) points (ft) of the recorded band turned
+    by the formation heading about the centre (:func:`swarmfield.viz.replay.band_view`); NaN
+    when there is no band."""
+    return band_view(rp, k, (0, 1), n)
 
 
 def group_colors(rp: Replay) -> tuple[np.ndarray, np.ndarray]:
@@ -257,7 +251,7 @@ def build_scene(rp: Replay, *, trail: float = 5.0, dpi: float = 100.0) -> Scene:
             loc="lower right",
             fontsize=8,
         )
-    side_art = side_center = None
+    side_art = side_center = side_band = None
     if side:
         ax2 = fig.add_subplot(grid[0, 1])
         axes.append(ax2)
@@ -270,6 +264,7 @@ def build_scene(rp: Replay, *, trail: float = 5.0, dpi: float = 100.0) -> Scene:
         _static(ax2, rp, (0, 2))
         side_art = ax2.scatter([], [], s=8 if n < 1000 else 1.5, zorder=5, animated=True)
         (side_center,) = ax2.plot([], [], "k+", ms=10, mew=1.5, zorder=7, animated=True)
+        (side_band,) = ax2.plot([], [], "k:", lw=1.0, zorder=4, animated=True)
     tl = fig.add_subplot(grid[1, :])
     cursor = _timeline(tl, rp)
     scene = Scene(
@@ -289,6 +284,7 @@ def build_scene(rp: Replay, *, trail: float = 5.0, dpi: float = 100.0) -> Scene:
         group=group,
         side=side_art,
         side_center=side_center,
+        side_band=side_band,
         trail_s=float(trail),
         trail_ids=trail_ids,
         glyph=glyph_px(n),

@@ -31,6 +31,19 @@ import pyarrow.dataset as ds
 
 #: Columns of the trajectory a replay reads (those of them that exist).
 TRAJECTORY_COLUMNS = ("t", "robot", "x", "y", "z", "heading", "speed", "alive", "nearest", "group")
+#: Columns of ``groups/`` a replay reads for the band in 3D (those of them that exist).
+GROUP_COLUMNS = (
+    "t",
+    "group",
+    "ring_radius",
+    "band_x",
+    "band_y",
+    "band_z",
+    "normal_x",
+    "normal_y",
+    "normal_z",
+    "shape",
+)
 #: Columns of the reference a replay reads (those of them that exist).
 REFERENCE_COLUMNS = (
     "t",
@@ -68,6 +81,10 @@ class Replay:
     center : (F, 2) or (F, 3) formation centre (ft); center_heading : (F,) (rad).
     attract : (F, 2) attractive point (ft), NaN when there is none.
     band : (F, 2) band semi-axes (ft) in the formation frame; NaN where there is no band.
+    band_u, band_w : (F, 3) the band's two semi-axis vectors (ft) in the formation frame: the
+        ring is centre + R(heading)(u cos s + w sin s), s in [0, 2π) (a tilted 3D ring's lie
+        in its plane; a shell's are its horizontal axes); band_c : (F,) a shell's vertical
+        semi-axis (ft), NaN for a ring (see :func:`band_view`).
     obstacles : list of (centre, radius), ft.
     events : list of (time s, label).
     waypoints : (K, 2+) planned path (ft) or None.
@@ -98,6 +115,17 @@ class Replay:
     waypoints: np.ndarray | None = None
     total_robots: int = 0
     recorded_frames: int = 0
+    band_u: np.ndarray | None = None
+    band_w: np.ndarray | None = None
+    band_c: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.band_u is None or self.band_w is None:  # a plane band from its semi-axes
+            f = self.band.shape[0]
+            self.band_u, self.band_w = np.zeros((f, 3)), np.zeros((f, 3))
+            self.band_u[:, 0], self.band_w[:, 1] = self.band[:, 0], self.band[:, 1]
+        if self.band_c is None:
+            self.band_c = np.full(self.band.shape[0], np.nan)
 
     @property
     def is3d(self) -> bool:
@@ -299,6 +327,10 @@ def load_replay(
         if axes is not None:
             band[:] = axes
 
+    band_u = band_w = band_c = None
+    if "z" in traj.column_names:
+        band_u, band_w, band_c = _band_3d(run_dir, times, band)
+
     sc = read_scenario_toml(run_dir)
     obstacles = [
         (tuple(float(c) for c in o.get("center", ())), float(o.get("radius", 0.0)))
@@ -336,7 +368,79 @@ def load_replay(
         waypoints=None if not wp else np.asarray(wp, dtype=np.float64),
         total_robots=int(all_ids.size),
         recorded_frames=int(t_all.size),
+        band_u=band_u,
+        band_w=band_w,
+        band_c=band_c,
     )
+
+
+def _band_3d(
+    run_dir: Path, times: np.ndarray, band: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[None, None, None]:
+    """The band's semi-axis vectors (F, 3) ×2 and a shell's vertical semi-axis (F,) at
+    ``times``, from the first group's rows of ``groups/`` (its formation in force: semi-axes,
+    plane normal, shape); (None, None, None) for a run without them (a level ring is then
+    drawn from ``band``)."""
+    from swarmfield.fields.formation import plane_basis
+
+    try:
+        if not dataset_files(run_dir, "groups"):
+            return None, None, None
+    except FileNotFoundError:  # written by another tool, or before groups/ existed
+        return None, None, None
+    g = _read(run_dir, "groups", GROUP_COLUMNS, times=times)
+    need = {"band_x", "band_y", "band_z", "normal_x", "normal_y", "normal_z", "shape"}
+    if g.num_rows == 0 or not need <= set(g.column_names):
+        return None, None, None
+    first = g.column("group")[0].as_py()
+    g = g.filter(pc.equal(g.column("group"), first)).sort_by("t")
+    gt = _column(g, "t")
+    k = np.clip(np.searchsorted(gt, times), 0, max(gt.size - 1, 0))
+    if gt.size == 0 or not np.array_equal(gt[k], times):
+        return None, None, None
+    a, b, c = (_column(g, f"band_{x}")[k] for x in "xyz")
+    normal = np.stack([_column(g, f"normal_{x}")[k] for x in "xyz"], axis=1)
+    shell = np.array([v == "shell" for v in g.column("shape").to_pylist()])[k]
+    f = times.size
+    u, w = np.zeros((f, 3)), np.zeros((f, 3))
+    u[:, 0], w[:, 1] = a, b
+    for i in np.flatnonzero(~shell & np.all(np.isfinite(normal), axis=1)):
+        if np.linalg.norm(normal[i]) > 0:
+            e1, e2, _ = plane_basis(normal[i])
+            u[i], w[i] = a[i] * e1, b[i] * e2
+    bad = ~(np.isfinite(band).all(axis=1))  # no band in force (limiting functions off)
+    u[bad] = w[bad] = np.nan
+    return u, w, np.where(shell & ~bad, c, np.nan)
+
+
+def band_view(rp: Replay, k: int, axes: tuple[int, int] = (0, 1), n: int = 96) -> np.ndarray:
+    """The band of frame ``k`` as seen in the view of world axes ``axes`` ((0, 1) top,
+    (0, 2) side): (n, 2) points (ft); one NaN point when there is no band.
+
+    A ring is centre + R(heading)(u cos s + w sin s) projected; a shell in a side view is its
+    outline, the ellipse of its horizontal extent along the view's axis and its vertical
+    semi-axis.
+    """
+    u, w, c = rp.band_u[k], rp.band_w[k], rp.band_c[k]
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(w))) or not (
+        np.linalg.norm(u) > 0 and np.linalg.norm(w) > 0
+    ):
+        return np.full((1, 2), np.nan)
+    h = rp.center_heading[k]
+    rot = np.array([[np.cos(h), -np.sin(h), 0.0], [np.sin(h), np.cos(h), 0.0], [0.0, 0.0, 1.0]])
+    s = np.linspace(0.0, 2.0 * np.pi, n)
+    center = np.zeros(3)
+    center[: rp.center.shape[1]] = rp.center[k]
+    i, j = axes
+    if np.isfinite(c) and 2 in axes:  # a shell seen from the side: its silhouette
+        horiz = i if j == 2 else j
+        ext = float(np.hypot((rot @ u)[horiz], (rot @ w)[horiz]))
+        out = np.empty((n, 2))
+        out[:, 0 if horiz == i else 1] = center[horiz] + ext * np.cos(s)
+        out[:, 1 if horiz == i else 0] = center[2] + c * np.sin(s)
+        return out
+    pts = center + (np.outer(np.cos(s), rot @ u) + np.outer(np.sin(s), rot @ w))
+    return pts[:, [i, j]]
 
 
 def _metrics_name(run_dir: Path) -> str | None:
