@@ -31,6 +31,13 @@ PAPER = (
 )
 #: "After convergence" without the scenario: 10 s after the centre starts moving.
 SETTLED_S = 15.0
+#: The whole band (Figs. 5 and 7): over the last WINDOW_S every robot within BAND_TOL of r*, and
+#: no gap between neighbours on the band wider than GAP_FACTOR times the even spacing.
+WINDOW_S = 10.0
+BAND_TOL = 0.15
+GAP_FACTOR = 2.5
+#: Fig. 6 with a short avoidance distance, where its trucks clump (see the preset's comment).
+CLUMP = ("paper-trajectory-nolimit", ["avoidance.distance=3.0"])
 
 
 def frames(traj: pd.DataFrame, ref: pd.DataFrame):
@@ -81,18 +88,68 @@ def done_when_numbers(run_dir, settled: float) -> dict[str, float]:
     return out
 
 
+def band_numbers(run_dir, band_of=None) -> dict[str, float]:
+    """Over the last WINDOW_S of the run, from D/trajectory and D/reference: the least share of
+    live robots within BAND_TOL of the band in one frame (``within_min``), the share of all
+    robot-frames within it (``within_share``) and the largest angular gap (deg) between
+    neighbours among those robots (``gap_max``), measured about the centre in the coordinates
+    where the band is a circle. ``band_of``: take r* and the band's shape from that run
+    (paper-trajectory's band for Fig. 6, which has none)."""
+    res = Result(run_dir)
+    traj, ref = res.trajectory(), res.reference()
+    shape = Result(band_of or run_dir)
+    f = shape.scenario.formation
+    assert f.radius == "elliptical"
+    w = np.array([f.alpha, f.beta])
+    scale = np.sqrt(w / w.min())  # the band is a circle of radius r* in these coordinates
+    r_star = float(shape.reference()["ring_radius"].iloc[-1])
+    assert r_star > 0.0
+    t_end = float(traj["t"].max())
+    out = {"within_min": 1.0, "gap_max": 0.0, "near": 0, "all": 0}
+    for t, xy, c, h in frames(traj, ref):
+        if t < t_end - WINDOW_S - 1e-9:
+            continue
+        local = np.array([track_errors(p, c, h) for p in xy]) * scale
+        rho = np.hypot(local[:, 0], local[:, 1])
+        near = np.abs(rho - r_star) <= BAND_TOL * r_star
+        out["within_min"] = min(out["within_min"], float(near.mean()))
+        out["near"] += int(near.sum())
+        out["all"] += near.size
+        bearing = np.sort(np.arctan2(local[near, 1], local[near, 0]))
+        gaps = np.diff(np.r_[bearing, bearing[:1] + 2 * np.pi]) if bearing.size > 1 else [2 * np.pi]
+        out["gap_max"] = max(out["gap_max"], float(np.degrees(np.max(gaps))))
+    out["within_share"] = out.pop("near") / out.pop("all")
+    out["even_deg"] = 360.0 / traj[traj["t"] == t_end]["alive"].sum()
+    return out
+
+
+def assert_whole_band(run_dir) -> None:
+    """Figs. 5 and 7: the whole band held over the last WINDOW_S, from the datasets and from
+    metrics.json alike."""
+    b = band_numbers(run_dir)
+    assert b["within_min"] == 1.0, b  # every robot within 15 % of the band, every frame
+    assert b["gap_max"] <= GAP_FACTOR * b["even_deg"], b  # 90 deg for ten robots
+    m = Result(run_dir).metrics
+    assert m["final_band_within_15pct_fraction"] == 1.0
+    assert m["final_band_coverage_gap_max_deg"] <= GAP_FACTOR * 360.0 / m["final_alive_count"]
+    assert m["final_band_coverage_gap_max_deg"] == pytest.approx(b["gap_max"], abs=1e-6)
+
+
 @pytest.fixture(scope="module")
 def full_runs(tmp_path_factory):
-    """The four paper presets with a path or literal, full length, without plots (run once)."""
+    """The four paper presets with a path or literal, and Fig. 6 with the short avoidance
+    distance (``"clump"``), full length, without plots (run once)."""
     base = tmp_path_factory.mktemp("presets")
-    dirs = {name: base / name for name in PAPER[1:]}
-    with ProcessPoolExecutor(max_workers=2) as pool:  # two cores: ~15 s instead of ~28 s
-        list(pool.map(_run_full, dirs.keys(), dirs.values()))
+    jobs = {name: (name, []) for name in PAPER[1:]} | {"clump": CLUMP}
+    dirs = {key: base / key for key in jobs}
+    with ProcessPoolExecutor(max_workers=2) as pool:  # two cores: about half the time
+        list(pool.map(_run_full, jobs.values(), dirs.values()))
     return dirs
 
 
-def _run_full(name, out) -> None:
-    run(name, out, plots=False)
+def _run_full(job, out) -> None:
+    name, overrides = job
+    run(name, out, overrides=overrides, plots=False)
 
 
 def _short(name: str) -> list[str]:
@@ -161,28 +218,35 @@ def test_paper_trajectory_done_when(full_runs):
         assert n["min_sep"] >= 1.0, n
     assert m["converged_shape_ratio_min"] >= 2.0
     assert m["min_separation_ft"] >= 1.0
+    assert_whole_band(d)  # the whole band, last 10 s (Fig. 6's text: "the outer band")
 
 
 def test_paper_trajectory_nolimit_done_when(full_runs):
-    lim = done_when_numbers(full_runs["paper-trajectory"], SETTLED_S)
-    free = done_when_numbers(full_runs["paper-trajectory-nolimit"], SETTLED_S)
-    assert free["dist_mean"] <= 0.7 * lim["dist_mean"], (free["dist_mean"], lim["dist_mean"])
-    assert free["min_sep"] > 0.5
-    m, m_lim = (
-        Result(full_runs[k]).metrics for k in ("paper-trajectory-nolimit", "paper-trajectory")
-    )
-    assert m["final_center_distance_mean_ft"] <= 0.7 * m_lim["final_center_distance_mean_ft"]
+    """Fig. 6 at Fig. 5's values: nothing holds the trucks on the band, and they still avoid
+    each other. They clump with a short avoidance distance (at 7.3 ft ten trucks take as much
+    room as the band: docs/reproduction.md)."""
+    lim_dir = full_runs["paper-trajectory"]
+    free = band_numbers(full_runs["paper-trajectory-nolimit"], band_of=lim_dir)
+    assert band_numbers(lim_dir)["within_share"] == 1.0
+    # on paper-trajectory's band at most 80 % of the time (seed 1: 40 %; seeds 1-8: 40-70 %)
+    assert free["within_share"] <= 0.8, free
+    assert done_when_numbers(full_runs["paper-trajectory-nolimit"], SETTLED_S)["min_sep"] > 0.5
+    lim = done_when_numbers(lim_dir, SETTLED_S)
+    clump = done_when_numbers(full_runs["clump"], SETTLED_S)
+    assert clump["dist_mean"] <= 0.7 * lim["dist_mean"], (clump["dist_mean"], lim["dist_mean"])
+    assert clump["min_sep"] > 0.5
 
 
 def test_paper_obstacles_done_when(full_runs):
     d = full_runs["paper-obstacles"]
     n = done_when_numbers(d, SETTLED_S)
     sc = Result(d).scenario
-    goal = np.asarray(sc.path.waypoints[-1])
-    assert np.allclose(n["end_center"], goal)  # the centre reached the last waypoint
-    assert np.hypot(*(n["end_centroid"] - goal)) <= 5.0
+    end = np.array([100.0, 0.0])  # 5 s wait + 100 ft at 2 ft/s; the path goes on one lead
+    assert np.allclose(n["end_center"], end)
+    assert np.hypot(*(n["end_centroid"] - end)) <= 5.0
     assert n["min_sep"] >= 1.0
     assert n["min_clearance"] > 0.0
+    assert_whole_band(d)  # the whole band again over the last 10 s, after the obstacles
     # Recompute the clearance from the positions and the obstacle discs.
     traj = Result(d).trajectory()
     xy = traj[["x", "y"]].to_numpy()
