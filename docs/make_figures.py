@@ -79,6 +79,11 @@ FIGURE_OF = {
 }
 #: "After convergence" measured without the scenario: 10 s after the centre starts to move.
 SETTLED_S = 15.0
+#: The whole band (Figs. 5 and 7): over the last BAND_WINDOW_S every robot within BAND_TOL of
+#: r*, and no gap between neighbours on it wider than GAP_FACTOR times the even spacing.
+BAND_WINDOW_S = 10.0
+BAND_TOL = 0.15
+GAP_FACTOR = 2.5
 
 #: (label, preset, overrides): the comparisons quoted in docs/paper-notes.md.
 VARIANTS = (
@@ -94,7 +99,10 @@ VARIANTS = (
         ['swarm.spawn={kind="uniform_disc",center=[0.0,0.0],radius=25.0}'],
     ),
     ('eq. (16) literal: inner = "s_attract"', "paper-trajectory", ['formation.inner="s_attract"']),
+    ("avoidance.distance = 3", "paper-trajectory", ["avoidance.distance=3.0"]),
+    ('path.attract = "always"', "paper-trajectory", ['path.attract="always"']),
     ("Fig. 6 as shipped", "paper-trajectory-nolimit", []),
+    ("Fig. 6, avoidance.distance = 3", "paper-trajectory-nolimit", ["avoidance.distance=3.0"]),
     ('Fig. 6, gradient = "unit"', "paper-trajectory-nolimit", ['formation.gradient="unit"']),
     ("point robots, scaled", "paper-trajectory", ['swarm.vehicle="point"', "vehicle={}"]),
     (
@@ -179,6 +187,49 @@ def done_when(run_dir: Path, settled: float = SETTLED_S) -> dict[str, float]:
     return out
 
 
+def band_share(run_dir: Path, band_of: Path) -> float:
+    """Share of the robot-frames of the last BAND_WINDOW_S of ``run_dir`` within BAND_TOL of
+    the band of the run ``band_of`` (paper-trajectory's band for Fig. 6, which has none)."""
+    res, shape = Result(run_dir), Result(band_of)
+    traj, ref = res.trajectory(), res.reference().set_index("t")
+    f = shape.scenario.formation
+    w = np.array([f.alpha, f.beta])
+    scale = np.sqrt(w / w.min()) if f.radius == "elliptical" else np.ones(2)
+    r_star = float(shape.reference()["ring_radius"].iloc[-1])
+    t_end = float(traj["t"].max())
+    live = traj[traj["alive"] & (traj["t"] >= t_end - BAND_WINDOW_S - 1e-9)]
+    near = 0
+    for t, g in live.groupby("t", sort=True):
+        row = ref.loc[t]
+        c, h = np.array([row["center_x"], row["center_y"]]), float(row["heading"])
+        local = np.array([track_errors(p, c, h) for p in g[["x", "y"]].to_numpy()]) * scale
+        rho = np.hypot(local[:, 0], local[:, 1])
+        near += int((np.abs(rho - r_star) <= BAND_TOL * r_star).sum())
+    return near / len(live)
+
+
+def band_rows(name: str, run_dir: Path) -> list[tuple[str, str, str, bool]]:
+    """The whole-band checks of Figs. 5 and 7 from ``metrics.json``."""
+    m = Result(run_dir).metrics
+    within, gap = m["final_band_within_15pct_fraction"], m["final_band_coverage_gap_max_deg"]
+    limit = GAP_FACTOR * 360.0 / m["final_alive_count"]
+    return [
+        (
+            name,
+            f"every robot within 15 % of the band, last {BAND_WINDOW_S:g} s",
+            f"least share {fmt(within)}",
+            within is not None and within >= 1.0,
+        ),
+        (
+            name,
+            f"largest gap on the band ≤ {GAP_FACTOR:g} × even ({limit:g}°), last "
+            f"{BAND_WINDOW_S:g} s",
+            f"{gap:.1f}°" if gap is not None else "—",
+            gap is not None and gap <= limit,
+        ),
+    ]
+
+
 def checks(runs: dict[str, Path], wall: dict[str, float]) -> list[tuple[str, str, str, bool]]:
     """(preset, check, measured, passed) for the Done-when list of docs/reproduction.md."""
     rows = []
@@ -219,15 +270,15 @@ def checks(runs: dict[str, Path], wall: dict[str, float]) -> list[tuple[str, str
             tr["min_separation_ft"] >= 1,
         )
     )
+    rows += band_rows("paper-trajectory", runs["paper-trajectory"])
     nl = done_when(runs["paper-trajectory-nolimit"])
-    ratio = nl["center_distance_mean_ft"] / tr["center_distance_mean_ft"]
+    share = band_share(runs["paper-trajectory-nolimit"], runs["paper-trajectory"])
     rows += [
         (
             "paper-trajectory-nolimit",
-            f"mean distance to centre ≤ 0.7 × paper-trajectory's (t ≥ {SETTLED_S:g} s)",
-            f"{nl['center_distance_mean_ft']:.2f} / {tr['center_distance_mean_ft']:.2f} ft"
-            f" = {ratio:.2f}",
-            ratio <= 0.7,
+            f"within 15 % of paper-trajectory's band ≤ 80 % of the last {BAND_WINDOW_S:g} s",
+            f"{share:.0%} of robot-frames",
+            share <= 0.8,
         ),
         (
             "paper-trajectory-nolimit",
@@ -241,7 +292,7 @@ def checks(runs: dict[str, Path], wall: dict[str, float]) -> list[tuple[str, str
     traj = Result(runs["paper-obstacles"]).trajectory()
     xy = traj[["x", "y"]].to_numpy()
     inside = min(float((np.hypot(*(xy - o.center).T) - o.radius).min()) for o in sc.obstacles)
-    goal = np.asarray(sc.path.waypoints[-1])
+    goal = Result(runs["paper-obstacles"]).reference()[["center_x", "center_y"]].to_numpy()[-1]
     end = float(np.hypot(*(ob["end_centroid"] - goal)))
     rows += [
         (
@@ -258,11 +309,12 @@ def checks(runs: dict[str, Path], wall: dict[str, float]) -> list[tuple[str, str
         ),
         (
             "paper-obstacles",
-            "centroid ends within 5 ft of the last waypoint",
+            f"centroid ends within 5 ft of the centre ({goal[0]:g}, {goal[1]:g})",
             f"{end:.2f} ft",
             end <= 5,
         ),
     ]
+    rows += band_rows("paper-obstacles", runs["paper-obstacles"])
     lit = done_when(runs["paper-literal"], 0.0)
     m_lit = Result(runs["paper-literal"]).metrics
     rows.append(
@@ -407,6 +459,8 @@ def complete(run_dir: Path) -> bool:
 
 
 KEYS = (
+    ("final_band_coverage_gap_max_deg", "band gap (°)"),
+    ("final_band_within_15pct_fraction", "within 15 %"),
     ("time_to_converge_s", "t_conv (s)"),
     ("converged_cross_track_max_ft", "max cross-track (ft)"),
     ("converged_shape_ratio_min", "min axis ratio"),
@@ -514,6 +568,7 @@ def main(argv: list[str] | None = None) -> int:
         "final_band_fraction",
         "final_angular_gap_cv",
         "final_band_coverage",
+        "final_band_coverage_gap_max_deg",
         "final_band_within_15pct_fraction",
         "time_to_converge_s",
         "converged_cross_track_max_ft",
@@ -526,6 +581,7 @@ def main(argv: list[str] | None = None) -> int:
         "min_separation_ft",
         "min_obstacle_clearance_ft",
         "final_centroid_to_goal_ft",
+        "final_centroid_to_center_ft",
         "speed_limit_time_s",
         "steer_limit_time_s",
         "wall_time_s",
@@ -586,15 +642,24 @@ def main(argv: list[str] | None = None) -> int:
                 for pre in ("paper-trajectory", "paper-trajectory-nolimit", "paper-obstacles")
             }
             t, nl, ob = d["paper-trajectory"], d["paper-trajectory-nolimit"], d["paper-obstacles"]
+            mt = Result(sdir / f"paper-trajectory-{s}").metrics
+            mo = Result(sdir / f"paper-obstacles-{s}").metrics
+            share = band_share(
+                sdir / f"paper-trajectory-nolimit-{s}", sdir / f"paper-trajectory-{s}"
+            )
             goal = np.array([100.0, 0.0])
             srows.append(
                 [
                     str(s),
+                    f"{mt['final_band_coverage_gap_max_deg']:.1f}",
+                    fmt(mt["final_band_within_15pct_fraction"]),
                     f"{t['cross_excess_ft']:+.2f}",
                     f"{t['shape_ratio_min']:.2f}",
                     f"{t['min_separation_ft']:.2f}",
-                    f"{nl['center_distance_mean_ft'] / t['center_distance_mean_ft']:.2f}",
+                    f"{share:.2f}",
                     f"{nl['min_separation_ft']:.2f}",
+                    f"{mo['final_band_coverage_gap_max_deg']:.1f}",
+                    fmt(mo["final_band_within_15pct_fraction"]),
                     f"{ob['min_clearance_ft']:.2f}",
                     f"{ob['min_separation_ft']:.2f}",
                     f"{np.hypot(*(ob['end_centroid'] - goal)):.2f}",
@@ -606,14 +671,18 @@ def main(argv: list[str] | None = None) -> int:
                 srows,
                 [
                     "seed",
+                    "traj. gap (° ≤ 90)",
+                    "traj. within 15 % (= 1)",
                     "traj. cross excess (ft, ≤ 0)",
                     "traj. min ratio (≥ 2)",
                     "traj. min sep (≥ 1)",
-                    "nolimit dist. ratio (≤ 0.7)",
+                    "nolimit on band (≤ 0.8)",
                     "nolimit min sep (> 0.5)",
+                    "obst. gap (° ≤ 90)",
+                    "obst. within 15 % (= 1)",
                     "obst. clearance (> 0)",
                     "obst. min sep (≥ 1)",
-                    "obst. end to goal (≤ 5)",
+                    "obst. end to centre (≤ 5)",
                 ],
             )
         )

@@ -127,3 +127,29 @@ def test_tune_file_errors_name_the_key(tmp_path):
     path.write_text(TUNE.format(trials=6).replace("min = 1.0", ""))
     with pytest.raises(Exception, match="give min, max or both"):
         read_spec(path, TuneSpec)
+
+
+def test_search_plot_title_is_wrapped_inside_the_figure():
+    # A long objective with constraints used to run off both edges of search.png.
+    from swarmfield.sweep.plots import plot_search
+
+    study = pd.DataFrame(
+        {
+            "trial": [0, 1, 2],
+            "objective": [3.0, 2.0, 1.0],
+            "value": [3.0, 2.0, 1.0],
+            "feasible": [True, False, True],
+            "baseline": [True, False, False],
+            "avoidance.distance": [3.0, 5.0, 7.0],
+        }
+    )
+    title = "tpe search, 3 trials: minimise 1·final_band_coverage_gap_max_deg subject to " + (
+        ", ".join(f"metric_number_{k} ≥ 1" for k in range(8))
+    )
+    fig = plot_search(study, ["avoidance.distance"], title).figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    box = fig._suptitle.get_window_extent(renderer)
+    assert "\n" in fig._suptitle.get_text()
+    assert box.x0 >= 0 and box.x1 <= fig.bbox.width

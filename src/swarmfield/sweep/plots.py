@@ -6,6 +6,7 @@ object holding ``figure`` and ``axes``; each ``write_*`` saves one atomically as
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,10 +91,10 @@ def plot_sweep(
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     n_seeds = int(results["replicate"].max()) + 1 if "replicate" in results and len(results) else 0
-    fig.suptitle(
+    _suptitle(
+        fig,
         f"sweep over {', '.join(keys)}: {len(results)} runs ({n_seeds} seeds per point, "
         f"{len(err)} errors)",
-        fontsize=10,
     )
     return Plot(fig, axes)
 
@@ -154,7 +155,7 @@ def plot_search(
             ax.set_xscale("log")
             ax.xaxis.set_minor_formatter(NullFormatter())
         ax.grid(alpha=0.3)
-    fig.suptitle(title or "tuning study", fontsize=10)
+    _suptitle(fig, title or "tuning study")
     return Plot(fig, axes)
 
 
@@ -200,7 +201,7 @@ def plot_sobol(indices: pd.DataFrame, *, conf_level: float = 0.95, n: int | None
     axes[0].legend(fontsize=7)
     axes[0].set_ylabel(f"Sobol' index ({conf_level:.0%} CI)")
     size = f", N = {n}" if n else ""
-    fig.suptitle(f"Sobol' sensitivity indices{size}", fontsize=10)
+    _suptitle(fig, f"Sobol' sensitivity indices{size}")
     return Plot(fig, axes)
 
 
@@ -211,3 +212,9 @@ def write_sobol_plot(
     if indices.empty:
         return None
     return _save(plot_sobol(indices, conf_level=conf_level, n=n).figure, path)
+
+
+def _suptitle(fig: Figure, text: str, fontsize: float = 10.0) -> None:
+    """The figure's title, wrapped to its width (a long objective would be cut off)."""
+    per_line = max(20, int(0.9 * fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
+    fig.suptitle(textwrap.fill(text, per_line), fontsize=fontsize)
