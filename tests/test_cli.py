@@ -310,3 +310,13 @@ def test_api_simulate_and_step(tmp_path):
     sim.step(10)
     assert sim.t == 0.1 and len(sim.frame()) == 4
     assert sf.load_scenario("paper-circle").swarm.n == 10
+
+
+def test_the_command_does_not_load_the_compiler_before_it_needs_it():
+    # `swarmfield --version` or `--help` need neither numba nor scipy; a scenario module that
+    # imported the fields at its top made every command pay for both (0.8 s instead of 0.25).
+    code = (
+        "import sys, swarmfield.cli;"
+        "assert 'numba' not in sys.modules and 'scipy.optimize' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -26,6 +26,7 @@ step are drivers over it.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -209,6 +210,14 @@ def formation_record(params: FormationParams) -> np.record:
 def formation_table(params: list[FormationParams] | tuple[FormationParams, ...]) -> np.recarray:
     """One :data:`FORMATION_DTYPE` record per entry (the per-group table of the fused step)."""
     return table(FORMATION_DTYPE, [formation_record(p) for p in params])
+
+
+@functools.lru_cache(maxsize=64)
+def _one_table(params: FormationParams) -> np.recarray:
+    """:func:`formation_table` of one formation, kept: the array functions below are called
+    once per recorded frame with the same formation (the metrics), and building the record
+    cost more than the function. Read by the kernels, never written."""
+    return formation_table([params])
 
 
 # -- one robot ----------------------------------------------------------------------------------
@@ -397,7 +406,7 @@ def formation_radius(local: ArrayLike, params: FormationParams) -> FloatArray:
     q = as_rows(local, "local")
     _check_dim(q, params)
     out = np.empty(q.shape[0])
-    _radius_rows(q, formation_table([params]), out)
+    _radius_rows(q, _one_table(params), out)
     return out
 
 
@@ -406,7 +415,7 @@ def plane_offset(local: ArrayLike, params: FormationParams) -> FloatArray:
     q = as_rows(local, "local")
     _check_dim(q, params)
     out = np.empty(q.shape[0])
-    _plane_rows(q, formation_table([params]), out)
+    _plane_rows(q, _one_table(params), out)
     return out
 
 
@@ -444,7 +453,7 @@ def formation_terms(
         float(np.cos(heading)),
         float(np.sin(heading)),
         heading != 0.0,
-        formation_table([params]),
+        _one_table(params),
         rho,
         out,
     )

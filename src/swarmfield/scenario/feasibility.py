@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmfield.fields.formation import band_area, band_perimeter, ring_radius
-from swarmfield.scenario.build import formation_params
 from swarmfield.scenario.errors import ScenarioError
 from swarmfield.scenario.schema import Scenario
 from swarmfield.scenario.timeline import timeline
@@ -33,6 +31,10 @@ def feasibility_problems(sc: Scenario) -> list[str]:
     is feasible by construction; no band (limiting functions off) or no robot avoidance has
     nothing to check.
     """
+    # Imported here: loading a scenario (and so the CLI) need not load numba and scipy.
+    from swarmfield.fields.formation import band_area, band_perimeter, ring_radius
+    from swarmfield.scenario.build import formation_params
+
     seen: set[tuple] = set()
     names = sc.swarm.group_names
 

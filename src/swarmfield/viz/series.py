@@ -225,7 +225,10 @@ def plot_metrics(
     """
     panels = panels_for(series, path, long_axis)
     if axes is None:
-        fig = Figure(figsize=(10.0, 9.0), layout="constrained")
+        # A fixed layout: the panels' labels are short and alike, and constrained layout cost
+        # most of the time of writing metrics.png.
+        fig = Figure(figsize=(10.0, 9.0))
+        fig.subplots_adjust(left=0.07, right=0.985, bottom=0.055, top=0.94, wspace=0.2, hspace=0.3)
         grid = fig.subplots(4, 2, sharex=True)
         axs = list(np.asarray(grid).ravel())
     else:
