@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmfield import engine, neighbors
+from swarmfield import engine
 from swarmfield.fields.attraction import attraction_field
-from swarmfield.fields.avoidance import obstacle_avoidance
+from swarmfield.fields.avoidance import cutoff_radius, obstacle_avoidance
 from swarmfield.fields.formation import formation_terms
-from swarmfield.neighbors import kernel
 from swarmfield.vehicles import RCTruck
 from swarmfield.vehicles.rc_truck import discrete_loop
 
@@ -107,16 +106,20 @@ def python_loop_step(model: engine.Model, state: engine.SwarmState) -> engine.Sw
 
 
 def ckdtree_avoidance(p: np.ndarray, model: engine.Model, dist: float) -> np.ndarray:
-    """Robot–robot avoidance over the cKDTree pairs within r_c (numpy for the terms)."""
+    """Robot–robot avoidance over the cKDTree pairs within r_c (numpy for the terms): the
+    "unit" shape of the benchmark configuration, S_avoid(ρ)·Δ/ρ with eq. (9)'s sigmoid."""
     from scipy.spatial import cKDTree
+    from scipy.special import expit
 
     av = model.avoidance
-    rc = neighbors.cutoff_radius(av.alpha, av.omega, dist, av.shape, av.tol)
+    if av.shape != "unit":
+        raise ValueError(f"ckdtree baseline: avoidance.shape = {av.shape!r}; it covers 'unit'")
+    rc = cutoff_radius(av.alpha, av.omega, dist, av.shape, av.tol)
     pairs = cKDTree(p).query_pairs(rc, output_type="ndarray")
     i, j = pairs[:, 0], pairs[:, 1]
     d = p[i] - p[j]
-    r2 = np.einsum("nk,nk->n", d, d)
-    coef = kernel.coefficient(np.maximum(r2, 1e-300), av.alpha, av.omega, dist, av.shape, 1.0)
+    rho = np.sqrt(np.maximum(np.einsum("nk,nk->n", d, d), 1e-300))
+    coef = expit(-av.alpha * (rho - dist)) / rho  # S_avoid = 1 − σ(α(ρ − D)), eq. (9)
     out = np.zeros_like(p)
     for k in range(p.shape[1]):
         t = coef * d[:, k]

@@ -19,7 +19,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
 
-from swarmfield import engine, neighbors  # noqa: E402
+from swarmfield import engine  # noqa: E402
+from swarmfield.fields.avoidance import cutoff_radius  # noqa: E402
 from swarmfield.simulation import Simulation  # noqa: E402
 
 #: Neighbours inside the cut-off radius the scaling cases are spawned for.
@@ -36,22 +37,56 @@ def vm(field: str) -> float:
 
 def cutoff(alpha=8.0, omega=0.005, distance=6.0, shape="unit", tol=1e-9) -> float:
     """The default cut-off radius r_c (ft)."""
-    return neighbors.cutoff_radius(alpha, omega, distance, shape, tol)
+    return cutoff_radius(alpha, omega, distance, shape, tol)
+
+
+#: The mixed swarm's three groups: vehicle and share of the robots.
+MIXED = (
+    ("trucks", "rc_truck", 1 / 3),
+    ("unicycles", "unicycle", 1 / 3),
+    ("points", "point", 1 / 3),
+)
 
 
 def swarm_scenario(n: int, vehicle: str, *, radius: float | None = None, duration=1.0) -> dict:
-    """N robots in a uniform disc at the density that puts ~NEIGHBOURS inside r_c, circling a
-    ring of radius 0.8·R (the paper's gains and avoidance; every robot avoids every other)."""
+    """N robots at the density that puts ~NEIGHBOURS inside r_c, with the paper's gains and
+    avoidance (every robot avoids every other).
+
+    ``vehicle`` is a vehicle name (one group in a uniform disc, circling a ring of radius
+    0.8·R), ``"mixed"`` (the three groups of :data:`MIXED` in one disc, one ring) or ``"uav"``
+    (``dim = 3``: UAVs in a uniform ball spreading over a spherical shell of radius 0.8·R).
+    """
     rc = cutoff()
-    r = radius if radius is not None else rc * math.sqrt(n / NEIGHBOURS)
-    return {
+    three = vehicle == "uav"
+    if radius is not None:
+        r = radius
+    elif three:
+        r = rc * (n / NEIGHBOURS) ** (1 / 3)  # ball: n (rc / r)^3 robots within rc
+    else:
+        r = rc * math.sqrt(n / NEIGHBOURS)
+    spawn = {"kind": "uniform_ball" if three else "uniform_disc", "radius": r}
+    sc: dict = {
         "name": f"bench-{vehicle}-{n}",
         "duration": duration,
         "dt": 0.01,
         "seed": 1,
-        "swarm": {"count": n, "vehicle": vehicle, "spawn": {"kind": "uniform_disc", "radius": r}},
         "formation": {"d_c": max(10.0, 0.8 * r)},
     }
+    if vehicle == "mixed":
+        counts = [int(n * share) for _, _, share in MIXED]
+        counts[0] += n - sum(counts)
+        sc["swarm"] = {
+            "groups": [
+                {"name": name, "count": c, "vehicle": v, "spawn": spawn}
+                for (name, v, _), c in zip(MIXED, counts, strict=True)
+            ]
+        }
+    else:
+        sc["swarm"] = {"count": n, "vehicle": vehicle, "spawn": spawn}
+    if three:
+        sc["dim"] = 3
+        sc["formation"]["shape"] = "shell"
+    return sc
 
 
 def _timed(fn, repeats: int) -> tuple[float, float]:
@@ -152,6 +187,31 @@ def case_paper_circle(spec: dict) -> dict:
     return out
 
 
+def case_figure_presets(spec: dict) -> dict:
+    """The presets of Figs. 5–7 (``gradient = "scaled"``, a moving reference, obstacles in
+    Fig. 7), in process after warm-up: the fused step against the numpy composition of the
+    same equations (``backend = "numpy"``, the engine these presets fell back to)."""
+    out: dict = {}
+    steps, numpy_steps = spec.get("steps", 2000), spec.get("numpy_steps", 200)
+    for name in ("paper-trajectory", "paper-trajectory-nolimit", "paper-obstacles"):
+        sim = Simulation(name)
+        s0 = sim.state
+        fused = replace(sim.model, backend="numba")
+        reference = replace(sim.model, backend="numpy")
+        engine.advance(fused, s0, 10)
+        engine.advance(reference, s0, 2)
+        wall, _ = _timed(lambda m=fused, s=s0: engine.advance(m, s, steps), 3)
+        np_wall, _ = _timed(lambda m=reference, s=s0: engine.advance(m, s, numpy_steps), 1)
+        out[name] = {
+            "robots": int(s0.n),
+            "fused_steps_per_s": steps / wall,
+            "fused_realtime_factor": steps * sim.model.dt / wall,
+            "numpy_steps_per_s": numpy_steps / np_wall,
+            "speedup": (steps / wall) / (numpy_steps / np_wall),
+        }
+    return out
+
+
 def case_big_scenario(spec: dict) -> dict:
     """10⁵ rc_trucks, 1 s at dt 10 ms, a disc at ~1 robot per 10 ft²: fused vs cKDTree."""
     from baselines import ckdtree_step
@@ -214,6 +274,7 @@ CASES = {
     "irsim": case_irsim,
     "paper_circle": case_paper_circle,
     "big_scenario": case_big_scenario,
+    "figure_presets": case_figure_presets,
     "first_call": case_first_call,
 }
 

@@ -1,7 +1,7 @@
 """Run every benchmark and write benchmarks/results/benchmarks.json and a plot of the cost per
 robot-step against N (benchmarks/results/cost_per_robot_step.png).
 
-    .venv/bin/python benchmarks/run.py            # everything, ~5 min on 2 cores
+    .venv/bin/python benchmarks/run.py            # everything, ~7 min on 2 cores
     .venv/bin/python benchmarks/run.py --quick    # a subset with fewer steps, < 1 min
 
 Each case runs in a fresh process (:mod:`cases`), so that its peak resident memory (VmHWM) is
@@ -64,6 +64,17 @@ def plan(quick: bool) -> list[dict]:
         for n in [10_000] if quick else [1_000, 10_000, 100_000]:
             steps = {1_000: 50, 10_000: 10, 100_000: 3}[n]
             cases.append(_scaling("ckdtree", vehicle, n, steps))
+    for vehicle in ("mixed", "uav"):  # three groups in one step; 3D
+        for n in [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000]:
+            steps = steps_for(n, fused_budget)
+            cases.append(_scaling("fused", vehicle, n, steps, repeats=2 if n < 1_000_000 else 1))
+    cases.append(
+        {
+            "case": "figure_presets",
+            "steps": 500 if quick else 2000,
+            "numpy_steps": 50 if quick else 200,
+        }
+    )
     for n in [100] if quick else [10, 100, 1_000]:
         cases.append({"case": "irsim", "n": n, "steps": {10: 200, 100: 30, 1_000: 3}[n]})
     if not quick:
@@ -96,14 +107,18 @@ def run_case(spec: dict) -> dict:
     return out
 
 
-def time_command(args: list[str], repeats: int, timeout: float = 600.0) -> dict:
+def time_command(
+    args: list[str], repeats: int, timeout: float = 600.0, env: dict | None = None
+) -> dict:
     """Least wall time (s) of a command run as a subprocess ``repeats`` times."""
     best = math.inf
     shown = " ".join(Path(a).name if a.startswith("/") else a for a in args)
     for _ in range(repeats):
         t = time.perf_counter()
         try:
-            proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+            proc = subprocess.run(
+                args, capture_output=True, text=True, cwd=ROOT, timeout=timeout, env=env
+            )
         except subprocess.TimeoutExpired:
             return {"command": shown, "error": f"timed out after {timeout:g} s"}
         best = min(best, time.perf_counter() - t)
@@ -113,13 +128,16 @@ def time_command(args: list[str], repeats: int, timeout: float = 600.0) -> dict:
 
 
 def cli_cases(quick: bool) -> dict:
-    """``swarmfield run`` end to end: paper-circle with and without plots, the import alone,
-    and (full mode) the 10⁵-robot rc_truck scenario."""
+    """``swarmfield run`` end to end: paper-circle into an empty numba cache (a fresh machine's
+    first run: everything compiles), then warm with and without plots, the import alone, and
+    (full mode) the 10⁵-robot rc_truck scenario."""
     out: dict = {}
     with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
         run_dir = str(Path(tmp) / "paper-circle")
         warm = [CLI, "run", "paper-circle", "--out", run_dir, "--force"]
-        time_command(warm, 1)  # a first run warms the numba cache and the file cache
+        cold_env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"))
+        out["paper_circle_cold_cache"] = time_command(warm, 1, env=cold_env)
+        time_command(warm, 1)  # warms the default numba cache and the file cache
         out["paper_circle_plots"] = time_command(warm, 1 if quick else 2)
         if not quick:
             out["paper_circle_no_plots"] = time_command([*warm, "--no-plots"], 1)
@@ -182,29 +200,39 @@ def _target(target: str, reached: float, met: bool) -> dict:
     return {"target": target, "reached": reached, "met": bool(met)}
 
 
+def _rate_of(results: list[dict], vehicle: str, n: int) -> float | None:
+    rows = [r for r in _pick(results, case="scaling", impl="fused", vehicle=vehicle, n=n)]
+    return rows[0]["result"]["robot_steps_per_s"] if rows and "result" in rows[0] else None
+
+
 def targets(results: list[dict], cli: dict) -> dict:
-    """The speed and memory targets against what this run reached."""
+    """The speed and memory targets (issues 5 and 9) against what this run reached."""
     out: dict = {}
     pc = _pick(results, case="paper_circle")
     if pc and "result" in pc[0]:
         rtf = pc[0]["result"]["fused_chunks"]["realtime_factor"]
-        out["paper_circle_realtime_factor"] = {
-            "target": ">= 500",
-            "reached": rtf,
-            "met": rtf >= 500,
-        }
+        out["paper_circle_realtime_factor"] = _target(">= 1500", rtf, rtf >= 1500)
     wall = cli.get("paper_circle_plots", {}).get("wall_s")
     if wall is not None:
-        out["cli_end_to_end_s"] = _target("< 5 s with plots", wall, wall < 5)
-    t5 = _pick(results, case="scaling", impl="fused", vehicle="rc_truck", n=100_000)
-    if t5 and "result" in t5[0]:
-        rate = t5[0]["result"]["robot_steps_per_s"]
-        out["rc_truck_1e5_robot_steps_per_s"] = _target(">= 3e6", rate, rate >= 3e6)
+        out["cli_warm_end_to_end_s"] = _target("<= 3 s with plots", wall, wall <= 3)
+    wall = cli.get("paper_circle_cold_cache", {}).get("wall_s")
+    if wall is not None:
+        out["cli_first_run_s"] = _target("<= 15 s (numba compiling)", wall, wall <= 15)
+    truck = _rate_of(results, "rc_truck", 100_000)
+    if truck is not None:
+        out["rc_truck_1e5_robot_steps_per_s"] = _target(">= 3e6", truck, truck >= 3e6)
+    mixed = _rate_of(results, "mixed", 100_000)
+    if mixed is not None and truck is not None:
+        ratio = mixed / truck
+        out["mixed_1e5_over_rc_truck"] = _target(">= 0.8", ratio, ratio >= 0.8)
+    uav = _rate_of(results, "uav", 100_000)
+    if uav is not None:
+        out["uav_3d_1e5_robot_steps_per_s"] = _target(">= 2.5e6", uav, uav >= 2.5e6)
     big = [r for r in _pick(results, case="scaling", impl="fused", n=1_000_000) if "result" in r]
     if big:
         peak = max(r["result"]["peak_rss_mib"] for r in big)
         out["n_1e6_peak_rss_mib"] = _target("<= 1024 MiB (no recorder)", peak, peak <= 1024)
-    for vehicle in ("point", "rc_truck"):
+    for vehicle in ("point", "rc_truck", "mixed", "uav"):
         rows = [
             r
             for r in _pick(results, case="scaling", impl="fused", vehicle=vehicle)
@@ -217,6 +245,11 @@ def targets(results: list[dict], cli: dict) -> dict:
             entry = _target("max/min <= 2 over N = 1e3 … 1e6", ratio, ratio <= 2)
             entry["span"] = f"N = {min(sizes)} … {max(sizes)}"
             out[f"flat_cost_{vehicle}"] = entry
+    figs = _pick(results, case="figure_presets")
+    if figs and "result" in figs[0]:
+        for name, r in figs[0]["result"].items():
+            if isinstance(r, dict):
+                out[f"{name}_fused_over_numpy"] = _target(">= 20", r["speedup"], r["speedup"] >= 20)
     return out
 
 
@@ -260,7 +293,7 @@ def plot(results: list[dict], path: Path) -> None:
         "python": "per-robot Python loop",
     }
     for impl, style in styles.items():
-        for vehicle in ("point", "rc_truck"):
+        for vehicle in ("point", "rc_truck", "mixed", "uav"):
             picked = _pick(results, case="scaling", impl=impl, vehicle=vehicle)
             rows = sorted(
                 (r["spec"]["n"], r["result"]["ns_per_robot_step"]) for r in picked if "result" in r
@@ -280,7 +313,11 @@ def plot(results: list[dict], path: Path) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("robots N")
     ax.set_ylabel("wall time per robot-step (ns)")
-    ax.set_title("Cost per robot-step, avoidance on, ~20 neighbours in the cut-off")
+    ax.set_title(
+        "Cost per robot-step, avoidance on, ~20 neighbours in the cut-off\n"
+        "(mixed: rc_truck + unicycle + point in one step; uav: 3D shell)",
+        fontsize=10,
+    )
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

@@ -22,10 +22,12 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 
 from swarmfield import engine
-from swarmfield._jit import DISABLED
+from swarmfield._jit import DISABLED, scalar, table
 from swarmfield.fields import AvoidanceParams, robot_avoidance
 from swarmfield.fields.avoidance import (
+    AVOIDANCE_DTYPE,
     MAX_COORD,
+    avoidance_record,
     coincident_direction,
     cutoff_radius,
     truncation_bound,
@@ -369,6 +371,49 @@ def test_ten_thousand_robots_at_one_point():
     assert np.all(np.isfinite(out))
     assert np.abs(out).max() < 10.0  # the pseudo-random directions nearly cancel
     np.testing.assert_array_equal(near, 0.0)
+
+
+@scalar
+def _probe_term(dx, dy, dz, r2, id_a, id_b, rec):
+    """A pair "term" that is the same for both robots of a pair: +1 each when a pair is
+    evaluated for each robot, +1 and −1 when it is evaluated once (the antisymmetric path)."""
+    return 1.0, 0.0, 0.0
+
+
+def _probe_sums(p, tab, records):
+    """The probe term's per-robot sums for robots with parameter rows ``tab``."""
+    m = p.shape[0]
+    ws = cells.workspace(m)
+    rc = float(records[0].rc)
+    ok, dense, nx, ny, nz, mask = cells.build(np.ascontiguousarray(p), p.shape[1], np.arange(m),
+                                              tab, rc, ws)  # fmt: skip
+    assert ok
+    cells.sweep(_probe_term, table(AVOIDANCE_DTYPE, records), dense, p.shape[1] == 3, nx, ny,
+                nz, mask, rc * rc, ws)  # fmt: skip
+    return ws.acc[:, 0].copy()
+
+
+@pytest.mark.kernel
+def test_groups_with_equal_avoidance_records_share_one_evaluation_per_pair():
+    """Two groups whose avoidance records are equal (one class) evaluate each pair once, as
+    one group does: the mixed swarm costs no more than a homogeneous one. Two classes, or a
+    class that is not antisymmetric, give each robot its own term. (The sweep compared group
+    rows instead of classes: a three-group mix paid for two terms on 2/3 of its pairs.)"""
+    rng = np.random.default_rng(5)
+    p = cloud(rng, 400, 2)
+    two = np.arange(400) % 2
+    one_class = [avoidance_record(P, dim=2), avoidance_record(P, dim=2)]
+    for r in one_class:
+        r.cls = 0
+    assert abs(_probe_sums(p, two, one_class).sum()) == 0.0  # every pair: +1 and −1
+    homogeneous = _probe_sums(p, np.zeros(400, np.int64), one_class[:1])
+    assert abs(homogeneous.sum()) == 0.0
+    two_classes = [avoidance_record(P, dim=2), avoidance_record(P, dim=2)]
+    two_classes[1].cls = 1
+    cross = _probe_sums(p, two, two_classes)
+    assert cross.sum() > 0  # cross-class pairs: +1 on each robot
+    not_anti = [avoidance_record(with_params(P, normal_literal=True), dim=2)] * 2
+    assert np.all(_probe_sums(p, two, not_anti) >= 0)
 
 
 # --- determinism, inputs --------------------------------------------------------------------------

@@ -16,9 +16,10 @@ avoidance field, eq. (9)–(11), is :func:`swarmfield.fields.avoidance.avoidance
    positions and rows alone. 2D is the z = 0 layer of the same grid.
 2. :func:`dense_layers`: each pair once over the half shell (rest of the own cell, the cell to
    the right, the three cells of the next row and, in 3D, the nine of the next plane); for two
-   robots of the same antisymmetric parameter record the term is added to one and subtracted from
-   the other, else each gets its own. A layer (row in 2D, plane in 3D) writes only to itself and
-   the next one, so the even layers may run on threads, then the odd ones.
+   robots of the same antisymmetric class (``cls``, equal records: groups may share one) the
+   term is added to one and subtracted from the other, else each gets its own. A layer (row
+   in 2D, plane in 3D) writes only to itself and the next one, so the even layers may run on
+   threads, then the odd ones.
    :func:`hashed_chunks`: each robot sums its own 3^d buckets (each pair twice), any robots on
    any thread. An infinite cut-off puts every robot in one cell: every pair is visited (exact
    sums, and terms that are not radial).
@@ -255,9 +256,8 @@ def dense_layer(term, table, w, three, nx, ny, nz, rc2, ws):
             ay = 0.0
             az = 0.0
             ba = acc[a, 3]
-            ta = stab[a]
-            pa = table[ta]
-            anti = pa.antisym != 0
+            pa = table[stab[a]]
+            ca = pa.cls if pa.antisym != 0 else -1  # -1: never one term for both
             for r in range(nr):
                 s0 = r_lo[r]
                 while s0 < r_hi[r]:
@@ -283,7 +283,7 @@ def dense_layer(term, table, w, three, nx, ny, nz, rc2, ws):
                     for q in range(cnt):
                         s = cand[q]
                         r2 = cand_r2[q]
-                        if stab[s] == ta and anti:  # one term, added to a, subtracted from s
+                        if table[stab[s]].cls == ca:  # one class: one term, +a and −s
                             if r2 <= pa.rc2:
                                 tx, ty, tz = term(
                                     xi - sp[s, 0], yi - sp[s, 1], zi - sp[s, 2], r2, sid[a],

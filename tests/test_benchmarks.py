@@ -1,0 +1,78 @@
+"""The benchmark harness runs (it is not part of CI otherwise): every case kind on a tiny
+swarm, the peers step the same swarm as the fused step, the plan names only known cases."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmfield import engine
+from swarmfield.simulation import Simulation
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import baselines  # noqa: E402
+import cases  # noqa: E402
+import run as bench_run  # noqa: E402
+
+# The benchmark swarms are dense on purpose (~20 neighbours in the cut-off).
+pytestmark = pytest.mark.filterwarnings("ignore::swarmfield.scenario.feasibility.FeasibilityWarning")
+
+
+@pytest.mark.parametrize(
+    ("impl", "vehicle"),
+    [
+        ("fused", "rc_truck"),
+        ("fused", "mixed"),
+        ("fused", "uav"),
+        ("numpy", "point"),
+        ("ckdtree", "rc_truck"),
+        ("python", "point"),
+    ],
+)
+def test_scaling_case_reports_a_rate(impl, vehicle):
+    r = cases.case_scaling({"n": 60, "vehicle": vehicle, "impl": impl, "steps": 2})
+    assert r["robot_steps_per_s"] > 0 and np.isfinite(r["ns_per_robot_step"])
+
+
+def test_swarm_scenarios_have_the_named_shape():
+    mixed = Simulation(cases.swarm_scenario(90, "mixed"))
+    assert mixed.model.group_names == tuple(name for name, _, _ in cases.MIXED)
+    assert np.bincount(mixed.state.group).tolist() == [30, 30, 30]
+    uav = Simulation(cases.swarm_scenario(50, "uav"))
+    assert uav.model.dim == 3 and uav.state.positions.shape == (50, 3)
+
+
+@pytest.mark.parametrize("vehicle", ["point", "rc_truck"])
+@pytest.mark.parametrize("peer", ["python", "ckdtree"])
+def test_peers_step_the_same_swarm_as_the_fused_step(vehicle, peer):
+    """A benchmark against a peer is only fair if the peer computes the same step."""
+    sim = Simulation(cases.swarm_scenario(40, vehicle, radius=6.0))
+    fused = replace(sim.model, backend="numba")
+    s = sim.state
+    one = baselines.python_loop_step if peer == "python" else baselines.ckdtree_step
+    for _ in range(3):
+        want, _ = engine.step(fused, s)
+        got = one(sim.model, s)
+        np.testing.assert_allclose(got.x, want.x, rtol=1e-9, atol=1e-9)
+        s = want
+
+
+def test_plan_names_only_known_cases_and_targets_read_them():
+    for quick in (True, False):
+        for spec in bench_run.plan(quick):
+            assert spec["case"] in cases.CASES
+    fake = [
+        {"spec": {"case": "scaling", "impl": "fused", "vehicle": v, "n": 100_000},
+         "result": {"robot_steps_per_s": rate, "ns_per_robot_step": 1e9 / rate,
+                    "peak_rss_mib": 100.0}}
+        for v, rate in (("rc_truck", 4e6), ("mixed", 3.0e6), ("uav", 2.6e6))
+    ]  # fmt: skip
+    t = bench_run.targets(fake, {})
+    assert t["rc_truck_1e5_robot_steps_per_s"]["met"]
+    assert not t["mixed_1e5_over_rc_truck"]["met"]  # 0.75 < 0.8
+    assert t["uav_3d_1e5_robot_steps_per_s"]["met"]
