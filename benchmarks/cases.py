@@ -212,6 +212,125 @@ def case_figure_presets(spec: dict) -> dict:
     return out
 
 
+def case_step_parts(spec: dict) -> dict:
+    """Where one step of N rc_trucks goes, on one thread, with the robots in the cell list's
+    canonical order (as inside the fused loop): the cell build, the pair sweep (eq. 9–11 for
+    each pair within r_c), the per-robot pass (eq. 15/16 and the vehicle, eq. 17–27); the
+    pairs per robot; and the bytes of the arrays one step reads and writes per robot."""
+    import numba
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return _step_parts(spec)
+    finally:
+        numba.set_num_threads(threads)
+
+
+def _step_parts(spec: dict) -> dict:
+    from scipy.spatial import cKDTree
+
+    from swarmfield import compiled
+    from swarmfield.compiled import loop
+    from swarmfield.fields import avoidance as av
+    from swarmfield.neighbors import cells
+
+    n = spec["n"]
+    sim = Simulation(swarm_scenario(n, "rc_truck"))
+    s1, _ = engine.advance(sim.model, sim.state, 3)
+    args, _ = compiled.kernel_args(sim.model, s1, 1)
+    x0, alive, act, group, _, ref, tb = args
+    X, ids, grp = loop._gather(x0, act, group)
+    ws = cells.workspace(X.shape[0])
+    cells.build(X, 2, ids, grp, tb.rc, ws)
+    o = ws.order.copy()
+    X, ids, grp = np.ascontiguousarray(X[o]), ids[o].copy(), grp[o].copy()
+    XN, near, clear = np.empty_like(X), np.empty(n), np.empty(n)
+
+    def build():
+        return cells.build(X, 2, ids, grp, tb.rc, ws)
+
+    _, dense, nx, ny, nz, mask = build()
+
+    def build_sweep():
+        build()
+        cells.sweep(av.avoidance_pair_eq11, tb.avoid, dense, False, nx, ny, nz, mask,
+                    tb.rc * tb.rc, ws)  # fmt: skip
+
+    def rows():
+        loop.rows_part(0, n, X, ws, ref, 0, tb, XN, near, clear)
+
+    reps = spec.get("repeats", 5)
+    t_build = _timed(build, reps)[0]
+    t_sweep = _timed(build_sweep, reps)[0] - t_build
+    t_rows = _timed(rows, reps)[0]
+    steps = spec.get("steps", 10)
+    t_step = _timed(lambda: loop.kernel_serial(*args[:4], steps, *args[5:]), 2)[0] / steps
+    pairs = len(cKDTree(X[:, :2]).query_pairs(tb.rc, output_type="ndarray"))
+    moved = X.nbytes + XN.nbytes + sum(a.nbytes for a in ws) + near.nbytes + clear.nbytes
+    ns = 1e9 / n
+    return {
+        "n": n,
+        "build_ns": t_build * ns,
+        "sweep_ns": t_sweep * ns,
+        "rows_ns": t_rows * ns,
+        "serial_step_ns": t_step * ns,
+        "pairs_within_rc_per_robot": pairs / n,
+        "sweep_ns_per_pair": t_sweep * 1e9 / max(pairs, 1),
+        "bytes_per_robot_step": moved / n,
+    }
+
+
+def case_transcendentals(spec: dict) -> dict:
+    """ns per call of the elementary functions the step calls, as compiled by numba (the C
+    library's, one value at a time): independent calls (throughput, what a robot loop sees)
+    and a dependent chain (latency); numpy's vectorised ufuncs for comparison."""
+    import numba
+
+    n = spec.get("n", 1_000_000)
+    x = np.random.default_rng(1).uniform(-5.0, 5.0, n)
+    out = np.empty_like(x)
+
+    @numba.njit(cache=False)
+    def f_exp(x, o):
+        for i in range(x.size):
+            o[i] = math.exp(x[i])
+
+    @numba.njit(cache=False)
+    def f_sin(x, o):
+        for i in range(x.size):
+            o[i] = math.sin(x[i])
+
+    @numba.njit(cache=False)
+    def f_atan2(x, o):
+        for i in range(x.size):
+            o[i] = math.atan2(x[i], 1.3)
+
+    @numba.njit(cache=False)
+    def f_sqrt(x, o):
+        for i in range(x.size):
+            o[i] = math.sqrt(abs(x[i]))
+
+    @numba.njit(cache=False)
+    def chain_exp(x):
+        s = 0.0
+        for i in range(x.size):
+            s = math.exp(-abs(x[i] + 1e-3 * s))
+        return s
+
+    res: dict = {}
+    for name, fn in (("exp", f_exp), ("sin", f_sin), ("atan2", f_atan2), ("sqrt", f_sqrt)):
+        fn(x, out)
+        res[f"numba_{name}_ns"] = _timed(lambda f=fn: f(x, out), 5)[0] / n * 1e9
+    chain_exp(x)
+    res["numba_exp_dependent_ns"] = _timed(lambda: chain_exp(x), 5)[0] / n * 1e9
+    ax = np.abs(x)
+    for name, fn, arg in (("exp", np.exp, x), ("sin", np.sin, x), ("sqrt", np.sqrt, ax)):
+        res[f"numpy_{name}_ns"] = _timed(lambda f=fn, a=arg: f(a, out=out), 5)[0] / n * 1e9
+    res["numpy_arctan2_ns"] = _timed(lambda: np.arctan2(x, 1.3, out=out), 5)[0] / n * 1e9
+    return res
+
+
 def case_big_scenario(spec: dict) -> dict:
     """10⁵ rc_trucks, 1 s at dt 10 ms, a disc at ~1 robot per 10 ft²: fused vs cKDTree."""
     from baselines import ckdtree_step
@@ -275,6 +394,8 @@ CASES = {
     "paper_circle": case_paper_circle,
     "big_scenario": case_big_scenario,
     "figure_presets": case_figure_presets,
+    "step_parts": case_step_parts,
+    "transcendentals": case_transcendentals,
     "first_call": case_first_call,
 }
 

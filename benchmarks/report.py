@@ -70,7 +70,14 @@ def main() -> None:
     print(targets_table(report), "\n")
     print(scaling_table(report), "\n")
     for c in report["cases"]:
-        if c["spec"]["case"] in ("paper_circle", "big_scenario", "first_call", "figure_presets"):
+        if c["spec"]["case"] in (
+            "paper_circle",
+            "big_scenario",
+            "first_call",
+            "figure_presets",
+            "step_parts",
+            "transcendentals",
+        ):
             print(json.dumps(c["spec"]), json.dumps(c.get("result"), default=float), "\n")
     print(json.dumps(report["cli"], indent=1), "\n")
     print(json.dumps(report["ratios"], indent=1))

@@ -75,6 +75,8 @@ def plan(quick: bool) -> list[dict]:
             "numpy_steps": 50 if quick else 200,
         }
     )
+    cases.append({"case": "step_parts", "n": 10_000 if quick else 100_000})
+    cases.append({"case": "transcendentals", "n": 200_000 if quick else 1_000_000})
     for n in [100] if quick else [10, 100, 1_000]:
         cases.append({"case": "irsim", "n": n, "steps": {10: 200, 100: 30, 1_000: 3}[n]})
     if not quick:

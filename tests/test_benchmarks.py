@@ -76,3 +76,12 @@ def test_plan_names_only_known_cases_and_targets_read_them():
     assert t["rc_truck_1e5_robot_steps_per_s"]["met"]
     assert not t["mixed_1e5_over_rc_truck"]["met"]  # 0.75 < 0.8
     assert t["uav_3d_1e5_robot_steps_per_s"]["met"]
+
+
+def test_step_parts_and_transcendentals_report_positive_costs():
+    parts = cases.case_step_parts({"n": 500, "repeats": 1, "steps": 2})
+    for key in ("build_ns", "rows_ns", "serial_step_ns", "bytes_per_robot_step"):
+        assert parts[key] > 0
+    assert parts["pairs_within_rc_per_robot"] > 1  # spawned for ~20 neighbours within r_c
+    t = cases.case_transcendentals({"n": 1000})
+    assert all(v > 0 for v in t.values())
