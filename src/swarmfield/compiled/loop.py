@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from swarmfield._jit import driver, scalar
+from swarmfield._jit import driver, inline, scalar
 from swarmfield.fields import avoidance as av
 from swarmfield.fields.command import command_eq15_16, command_terms_eq15_16, reference_at
 from swarmfield.neighbors import cells
@@ -39,7 +39,7 @@ from swarmfield.vehicles.dispatch import vehicle_step
 STATUS_OK, STATUS_NONFINITE, STATUS_BAD_POSITION = 0, 1, 2
 
 
-@scalar
+@inline
 def neighbours(X, ids, tab, tb, ws):
     """Every live robot's robot–robot sum into ``ws.acc`` (canonical order); returns ok.
 
@@ -121,7 +121,7 @@ def _scatter(x0, alive, X, ids, near_live, clear_live, tb):
     return x, near, clear
 
 
-@scalar
+@inline
 def _commit(ws, ids, grp):
     """After a step: the canonical order becomes the internal one."""
     for u in range(ids.size):

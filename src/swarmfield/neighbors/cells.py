@@ -59,7 +59,7 @@ class Workspace(NamedTuple):
     acc: np.ndarray  # (m, ACC_COLUMNS) sums and least ρ², canonical order
 
 
-@scalar
+@inline
 def workspace(m):
     """A :class:`Workspace` for ``m`` robots."""
     return Workspace(
@@ -313,7 +313,7 @@ def dense_layer(term, table, w, three, nx, ny, nz, rc2, ws):
             acc[a, 3] = ba
 
 
-@scalar
+@inline
 def dense_layers(term, table, phase, t0, t1, three, nx, ny, nz, rc2, ws):
     """Layers 2t + phase, t0 ≤ t < t1, of the dense layout (one work item); items of one
     phase write disjoint rows, so they may run on threads in any order."""
@@ -470,7 +470,7 @@ def load_unsorted(X, dim, ids, tab, ws):
     return ok
 
 
-@scalar
+@inline
 def sweep(term, table, dense, three, nx, ny, nz, mask, rc2, ws):
     """Every pair term into the accumulator on one thread (after :func:`build`): dense phase 0
     then phase 1, as the threaded drivers run them, or all hashed chunks."""

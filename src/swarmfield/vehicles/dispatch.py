@@ -6,7 +6,7 @@ fused step loops over the robots of every group with it, so a mixed swarm is one
 
 from __future__ import annotations
 
-from swarmfield._jit import scalar
+from swarmfield._jit import inline
 from swarmfield.vehicles.base import POINT, RC_TRUCK, UNICYCLE
 from swarmfield.vehicles.point import point_step_row
 from swarmfield.vehicles.rc_truck import truck_step_row
@@ -14,7 +14,7 @@ from swarmfield.vehicles.uav import uav_step_row
 from swarmfield.vehicles.unicycle import unicycle_step_row
 
 
-@scalar
+@inline
 def vehicle_step(row, cx, cy, cz, V):
     """The new full row of a robot of model ``V.kind`` under the field command c."""
     kind = V.kind
