@@ -1,10 +1,11 @@
-"""The docs' figure script as the README runs it: with any Python, and never losing a
-committed section of docs/figures/tables.md."""
+"""The docs as users read them: the figure script as the README runs it (with any Python,
+never losing a committed section of docs/figures/tables.md), and pages that speak to users."""
 
 from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -86,3 +87,16 @@ def test_the_committed_tables_have_every_section():
     text = (ROOT / "docs" / "figures" / "tables.md").read_text(encoding="utf-8")
     for heading in ("## Done when", "## metrics.json", "## Variants", "## One printed form"):
         assert heading in text
+
+
+def test_docs_speak_to_users_not_to_the_issue_tracker():
+    """The pages are read by users: "issue 5" or "issues 5 and 9" means nothing to them (the
+    performance page said it again after it was cleaned once)."""
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    said = [
+        f"{p.name}:{k}: {line.strip()}"
+        for p in pages
+        for k, line in enumerate(p.read_text().splitlines(), 1)
+        if re.search(r"\bissues? #?\d", line, re.IGNORECASE)
+    ]
+    assert not said, "\n".join(said)
