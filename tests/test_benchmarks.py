@@ -20,7 +20,9 @@ import cases  # noqa: E402
 import run as bench_run  # noqa: E402
 
 # The benchmark swarms are dense on purpose (~20 neighbours in the cut-off).
-pytestmark = pytest.mark.filterwarnings("ignore::swarmfield.scenario.feasibility.FeasibilityWarning")
+pytestmark = pytest.mark.filterwarnings(
+    "ignore::swarmfield.scenario.feasibility.FeasibilityWarning"
+)
 
 
 @pytest.mark.parametrize(
