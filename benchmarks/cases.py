@@ -331,6 +331,46 @@ def case_transcendentals(spec: dict) -> dict:
     return res
 
 
+def case_vectorisation(spec: dict) -> dict:
+    """What of the step's hot loops LLVM vectorised, read from their optimised LLVM IR: per
+    function, the instructions on vectors of doubles (``<k x double>``) and the calls of the C
+    library's transcendental functions (each a scalar call; a function's IR holds what LLVM
+    inlined into it, its other callees are calls). Run in an empty numba cache
+    (``"cache": "cold"``): a function loaded from the cache has no IR to read."""
+    import re
+
+    from swarmfield.compiled import loop
+    from swarmfield.fields import avoidance, formation, limiting
+    from swarmfield.neighbors import cells
+    from swarmfield.vehicles import rc_truck
+
+    sim = Simulation(swarm_scenario(spec.get("n", 1000), "rc_truck"))
+    engine.advance(replace(sim.model, backend="numba"), sim.state, 1)
+    out: dict = {}
+    hot = {
+        "cells.dense_layer (pair sweep)": cells.dense_layer,
+        "avoidance.avoidance_pair_eq11 (pair term)": avoidance.avoidance_pair_eq11,
+        "limiting.sigmoid_ratio": limiting.sigmoid_ratio,
+        "cells.build (cell list)": cells.build,
+        "loop.rows_part (per-robot pass)": loop.rows_part,
+        "formation.formation_eq6": formation.formation_eq6,
+        "rc_truck.truck_step_row": rc_truck.truck_step_row,
+    }
+    for name, fn in hot.items():
+        if not fn.signatures:
+            out[name] = "not compiled in this process (loaded from the cache?)"
+            continue
+        ir = fn.inspect_llvm(fn.signatures[0])
+        out[name] = {
+            "vector_double_instructions": len(re.findall(r"<\d+ x double>", ir)),
+            "scalar_calls": {  # numba lowers exp/sin/cos to LLVM's intrinsics, atan2 to libm
+                f: len(re.findall(rf"call [^\n]*@(?:llvm\.)?{f}(?:\.f64)?\(", ir))
+                for f in ("exp", "sin", "cos", "atan2")
+            },
+        }
+    return out
+
+
 def case_big_scenario(spec: dict) -> dict:
     """10⁵ rc_trucks, 1 s at dt 10 ms, a disc at ~1 robot per 10 ft²: fused vs cKDTree."""
     from baselines import ckdtree_step
@@ -396,6 +436,7 @@ CASES = {
     "figure_presets": case_figure_presets,
     "step_parts": case_step_parts,
     "transcendentals": case_transcendentals,
+    "vectorisation": case_vectorisation,
     "first_call": case_first_call,
 }
 

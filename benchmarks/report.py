@@ -77,6 +77,7 @@ def main() -> None:
             "figure_presets",
             "step_parts",
             "transcendentals",
+            "vectorisation",
         ):
             print(json.dumps(c["spec"]), json.dumps(c.get("result"), default=float), "\n")
     print(json.dumps(report["cli"], indent=1), "\n")

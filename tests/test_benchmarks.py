@@ -87,3 +87,24 @@ def test_step_parts_and_transcendentals_report_positive_costs():
     assert parts["pairs_within_rc_per_robot"] > 1  # spawned for ~20 neighbours within r_c
     t = cases.case_transcendentals({"n": 1000})
     assert all(v > 0 for v in t.values())
+
+
+def test_vectorisation_report_reads_the_hot_loops_ir(tmp_path):
+    """Run in an empty numba cache (in-process functions may come from the cache, with no
+    IR): every hot function is compiled and its IR read (vector instructions or scalar
+    calls counted, so a change to either shows in the benchmark report)."""
+    import json
+    import os
+    import subprocess
+
+    spec = json.dumps({"case": "vectorisation", "cache": "cold"})
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    proc = subprocess.run(
+        [sys.executable, str(Path(cases.__file__)), spec],
+        capture_output=True, text=True, env=env, check=True,
+    )  # fmt: skip
+    result = json.loads(proc.stdout.strip().splitlines()[-1])["result"]
+    rows = result["loop.rows_part (per-robot pass)"]
+    assert isinstance(rows, dict), rows
+    assert rows["vector_double_instructions"] + sum(rows["scalar_calls"].values()) > 0
+    assert all(isinstance(v, dict) for k, v in result.items() if "(" in k or "." in k)
