@@ -108,10 +108,11 @@ def inline(fn):
     For per-robot functions that take arrays: a compiled call with array arguments updates
     their reference counts (atomic operations costing more than the arithmetic); inlined, the
     counts are pruned away. And for the fused step's thin layers (the neighbour sum, the
-    sweep's phases, the vehicle dispatch, the workspace): every compiled function is a unit
-    of numba's pipeline and LLVM's, each linking and optimising its callees again, so each
-    layer inlined takes ≈ 0.3 s off a fresh machine's first run (five of them: the serial
-    kernel's compilation went from ≈ 10.2 s to ≈ 8.5 s, the machine code unchanged).
+    sweep and its phases, the vehicle dispatch, the commit, the workspace): every compiled
+    function is a unit of numba's pipeline and LLVM's, each linking and optimising its callees
+    again, so each layer inlined takes ≈ 0.3 s off a fresh machine's first run (six of them:
+    the serial kernel's compilation went from ≈ 10.2 s to ≈ 8.5 s; speed and results the
+    same).
     """
     return numba.njit(fn, fastmath=False, cache=False, nogil=True, inline="always")
 
