@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from swarmfield._jit import driver, inline, record, scalar
+from swarmfield._jit import driver, inline, record, scalar, table
 
 FloatArray = NDArray[np.float64]
 
@@ -210,6 +210,23 @@ def wrap_angle(a: FloatArray | float) -> FloatArray:
     out = np.empty(flat.size)
     _wrap_rows(flat, out)
     return out.reshape(arr.shape) if arr.ndim else out[0]
+
+
+def array_step(
+    rows, params, state: FloatArray, command: FloatArray, dt: float, dim: int | None = None
+) -> FloatArray:
+    """A model's :meth:`Vehicle.step`: check the arrays, then its compiled array driver ``rows``
+    (over :func:`step_rows`) on the model's record and state columns for ``dim`` (the
+    command's dimension when None; ground vehicles pass 2)."""
+    s = np.ascontiguousarray(state, dtype=np.float64)
+    c = np.ascontiguousarray(command, dtype=np.float64)
+    if dim is None:
+        dim = c.shape[1] if c.ndim == 2 else 2
+    cols = params.state_columns(dim)
+    check_state(s, c, len(cols), dt)
+    out = np.empty_like(s)
+    rows(s, c, table(VEHICLE_DTYPE, [params.record(float(dt), dim)]), column_map(cols), out)
+    return out
 
 
 def rest_state(positions: FloatArray, headings: FloatArray, columns: tuple[str, ...]) -> FloatArray:

@@ -14,21 +14,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmfield._jit import driver, scalar, table
+from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
     POINT,
-    VEHICLE_DTYPE,
     FloatArray,
+    array_step,
     blank_record,
-    check_state,
-    column_map,
     rest_state,
     state_columns,
     step_rows,
     wrap,
 )
-from swarmfield.vehicles.setpoints import check_positive, speed_setpoint_eq24, unit_command
+from swarmfield.vehicles.setpoints import check_positive, velocity_setpoint_eq24
 
 
 @scalar
@@ -38,16 +36,7 @@ def point_step_row(row, cx, cy, cz, V):
     speed = |v|."""
     x, y, z, psi = row[0], row[1], row[2], row[3]
     dt = V.dt
-    ux, uy, uz, has = unit_command(cx, cy, cz)
-    if has:
-        v_sp = speed_setpoint_eq24(cx, cy, cz, V.kappa, V.max_speed)
-        vx = v_sp * ux
-        vy = v_sp * uy
-        vz = v_sp * uz
-    else:
-        vx = V.kappa * cx
-        vy = V.kappa * cy
-        vz = V.kappa * cz
+    vx, vy, vz, has = velocity_setpoint_eq24(cx, cy, cz, V.kappa, V.max_speed)
     if has and (vx != 0.0 or vy != 0.0):
         psi = math.atan2(vy, vx)
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
@@ -116,12 +105,4 @@ def point_step(
     ``state`` (N, 4) 2D or (N, 5) 3D: x, y[, z] (ft), heading (rad), speed (ft/s);
     ``command`` (N, d) the raw field vector. Returns the new state.
     """
-    s = np.ascontiguousarray(state, dtype=np.float64)
-    c = np.ascontiguousarray(command, dtype=np.float64)
-    cols = params.state_columns(c.shape[1] if c.ndim == 2 else 2)
-    check_state(s, c, len(cols), dt)
-    out = np.empty_like(s)
-    _point_rows(
-        s, c, table(VEHICLE_DTYPE, [params.record(float(dt), c.shape[1])]), column_map(cols), out
-    )
-    return out
+    return array_step(_point_rows, params, state, command, dt)

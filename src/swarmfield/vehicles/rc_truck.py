@@ -22,15 +22,13 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import expm
 
-from swarmfield._jit import driver, scalar, table
+from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
     RC_TRUCK,
-    VEHICLE_DTYPE,
     FloatArray,
+    array_step,
     blank_record,
-    check_state,
-    column_map,
     rest_state,
     step_rows,
     wrap,
@@ -246,14 +244,7 @@ def truck_step(state: FloatArray, command: FloatArray, dt: float, params: RCTruc
     ≥ 0: the truck only drives forward; ψ_sp of eq. 25). Returns the new state; heading
     wrapped to (−π, π], steer the α_s used over the step.
     """
-    s = np.ascontiguousarray(state, dtype=np.float64)
-    c = np.ascontiguousarray(command, dtype=np.float64)
-    check_state(s, c, len(params.columns), dt)
-    out = np.empty_like(s)
-    _truck_rows(
-        s, c, table(VEHICLE_DTYPE, [params.record(float(dt), 2)]), column_map(params.columns), out
-    )
-    return out
+    return array_step(_truck_rows, params, state, command, dt, dim=2)
 
 
 def steer_angle(psi_sp: FloatArray, psi: FloatArray, steer_limit: float) -> FloatArray:

@@ -117,6 +117,17 @@ def unit_command(cx, cy, cz):
     return sx / n, sy / n, sz / n, True
 
 
+@scalar
+def velocity_setpoint_eq24(cx, cy, cz, kappa, max_speed):
+    """The velocity set point (ft/s) of a holonomic vehicle: eq. (24)'s speed along the
+    command's direction, or κ·c where the command has no direction. Returns (vx, vy, vz, has)."""
+    ux, uy, uz, has = unit_command(cx, cy, cz)
+    if has:
+        v_sp = speed_setpoint_eq24(cx, cy, cz, kappa, max_speed)
+        return v_sp * ux, v_sp * uy, v_sp * uz, True
+    return kappa * cx, kappa * cy, kappa * cz, False
+
+
 # -- array drivers -------------------------------------------------------------------------------
 
 

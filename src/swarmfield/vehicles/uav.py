@@ -20,25 +20,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmfield._jit import driver, scalar, table
+from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
     UAV,
-    VEHICLE_DTYPE,
     FloatArray,
+    array_step,
     blank_record,
-    check_state,
-    column_map,
     rest_state,
     step_rows,
     wrap,
 )
-from swarmfield.vehicles.setpoints import (
-    check_positive,
-    clip,
-    speed_setpoint_eq24,
-    unit_command,
-)
+from swarmfield.vehicles.setpoints import check_positive, clip, velocity_setpoint_eq24
 
 
 @scalar
@@ -47,12 +40,7 @@ def uav_step_row(row, cx, cy, cz, V):
     x, y, z, psi = row[0], row[1], row[2], row[3]
     vx, vy, vz = row[9], row[10], row[11]
     dt = V.dt
-    ux, uy, uz, has = unit_command(cx, cy, cz)
-    if has:
-        s = speed_setpoint_eq24(cx, cy, cz, V.kappa, V.max_speed)
-        wx, wy, wz = s * ux, s * uy, s * uz
-    else:
-        wx, wy, wz = V.kappa * cx, V.kappa * cy, V.kappa * cz
+    wx, wy, wz, _ = velocity_setpoint_eq24(cx, cy, cz, V.kappa, V.max_speed)
     wz = clip(wz, -V.max_climb_rate, V.max_climb_rate)
     dx, dy, dz = wx - vx, wy - vy, wz - vz
     n = math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -136,11 +124,4 @@ class UAVehicle:
 
 def uav_step(state: FloatArray, command: FloatArray, dt: float, params: UAVehicle) -> FloatArray:
     """Advance UAVs by ``dt`` s; ``state`` (N, 6) in 2D or (N, 8) in 3D, ``command`` (N, d)."""
-    s = np.ascontiguousarray(state, dtype=np.float64)
-    c = np.ascontiguousarray(command, dtype=np.float64)
-    dim = c.shape[1] if c.ndim == 2 else 2
-    cols = params.state_columns(dim)
-    check_state(s, c, len(cols), dt)
-    out = np.empty_like(s)
-    _uav_rows(s, c, table(VEHICLE_DTYPE, [params.record(float(dt), dim)]), column_map(cols), out)
-    return out
+    return array_step(_uav_rows, params, state, command, dt)

@@ -15,17 +15,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmfield._jit import driver, scalar, table
+from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
     PI,
     TWO_PI,
     UNICYCLE,
-    VEHICLE_DTYPE,
     FloatArray,
+    array_step,
     blank_record,
-    check_state,
-    column_map,
     rest_state,
     step_rows,
     wrap,
@@ -195,11 +193,4 @@ def unicycle_step(
     (N, 2) the raw field vector. Returns the new state (heading wrapped to (−π, π]; turn_rate
     the ω used over the step).
     """
-    s = np.ascontiguousarray(state, dtype=np.float64)
-    c = np.ascontiguousarray(command, dtype=np.float64)
-    check_state(s, c, len(params.columns), dt)
-    out = np.empty_like(s)
-    _unicycle_rows(
-        s, c, table(VEHICLE_DTYPE, [params.record(float(dt), 2)]), column_map(params.columns), out
-    )
-    return out
+    return array_step(_unicycle_rows, params, state, command, dt, dim=2)
