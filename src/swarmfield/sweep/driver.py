@@ -23,7 +23,7 @@ import pandas as pd
 
 from swarmfield.sweep.cluster import thread_count
 from swarmfield.sweep.seeds import run_seeds
-from swarmfield.sweep.spec import SweepSpec, base_data, read_spec, sweep_points
+from swarmfield.sweep.spec import SweepSpec, base_data, spec_and_dir, sweep_points
 from swarmfield.sweep.store import RESULTS, RowStore
 from swarmfield.sweep.task import (
     ID_COLUMNS,
@@ -312,10 +312,8 @@ def run_sweep(
 ) -> Outcome:
     """Run a sweep file (or a :class:`SweepSpec`) on ``client`` into ``out`` (see
     :func:`run_plan` for the keyword arguments); with ``plot``, also ``out/sweep.png``."""
-    if not isinstance(spec, SweepSpec):
-        spec_dir = Path(spec).parent if spec_dir is None else spec_dir
-        spec = read_spec(spec, SweepSpec)
-    plan = sweep_plan(spec, spec_dir or ".")
+    spec, spec_dir = spec_and_dir(spec, SweepSpec, spec_dir)
+    plan = sweep_plan(spec, spec_dir)
     outcome = run_plan(plan, out, client, **kwargs)
     if plot:
         from swarmfield.sweep.plots import write_sweep_plot

@@ -29,7 +29,7 @@ from swarmfield.record.atomic import atomic_write
 from swarmfield.scenario.load import ScenarioError
 from swarmfield.sweep.driver import Outcome, Plan, Progress, run_plan
 from swarmfield.sweep.seeds import derive_seed
-from swarmfield.sweep.spec import SensitivitySpec, base_data, param_value, read_spec
+from swarmfield.sweep.spec import SensitivitySpec, base_data, param_value, spec_and_dir
 from swarmfield.sweep.task import RunConfig, run_one
 
 
@@ -159,14 +159,12 @@ def run_sensitivity(
 ) -> SensitivityOutcome:
     """Run a sensitivity file on ``client``'s cluster into ``out`` and analyse it."""
     started = time.perf_counter()
-    if not isinstance(spec, SensitivitySpec):
-        spec_dir = Path(spec).parent if spec_dir is None else spec_dir
-        spec = read_spec(spec, SensitivitySpec)
+    spec, spec_dir = spec_and_dir(spec, SensitivitySpec, spec_dir)
     out = Path(out)
     points = sample_points(spec)
     plan = Plan(
         kind="sensitivity",
-        scenario=base_data(spec, spec_dir or "."),
+        scenario=base_data(spec, spec_dir),
         keys=[p.key for p in spec.params],
         points=points,
         seeds=spec.seeds,

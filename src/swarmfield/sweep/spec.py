@@ -297,6 +297,17 @@ def read_spec(path: str | Path, model: type[S], overrides: Mapping[str, Any] | N
     return spec
 
 
+def spec_and_dir(
+    spec: S | str | Path, model: type[S], spec_dir: str | Path | None
+) -> tuple[S, str | Path]:
+    """A spec given as itself or as a file, and the folder its relative paths start from
+    (``spec_dir``, else the file's folder, else ".")."""
+    if not isinstance(spec, model):
+        spec_dir = Path(spec).parent if spec_dir is None else spec_dir
+        spec = read_spec(spec, model)
+    return spec, spec_dir or "."
+
+
 def validate_spec(data: Mapping[str, Any], model: type[S], *, where: str = "spec") -> S:
     """Validate plain data against a spec model; check its scenario keys."""
     try:

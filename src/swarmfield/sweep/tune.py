@@ -36,7 +36,14 @@ from swarmfield.record.atomic import atomic_write, atomic_write_json, atomic_wri
 from swarmfield.scenario.load import load_scenario
 from swarmfield.sweep.cluster import thread_count
 from swarmfield.sweep.driver import Progress, Run, ordered_columns, row_of
-from swarmfield.sweep.spec import Param, TuneSpec, assign, base_data, param_value, read_spec
+from swarmfield.sweep.spec import (
+    Param,
+    TuneSpec,
+    assign,
+    base_data,
+    param_value,
+    spec_and_dir,
+)
 from swarmfield.sweep.store import RowStore
 from swarmfield.sweep.task import RunConfig, run_key, run_one
 
@@ -191,11 +198,9 @@ def run_tune(
     from optuna.trial import TrialState
 
     started = time.perf_counter()
-    if not isinstance(spec, TuneSpec):
-        spec_dir = Path(spec).parent if spec_dir is None else spec_dir
-        spec = read_spec(spec, TuneSpec)
+    spec, spec_dir = spec_and_dir(spec, TuneSpec, spec_dir)
     out = Path(out)
-    scenario = base_data(spec, spec_dir or ".")
+    scenario = base_data(spec, spec_dir)
     seeds = spec.run_seeds()
     context = {
         "kind": "tune",
