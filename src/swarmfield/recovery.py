@@ -26,7 +26,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.spatial import cKDTree
 
 from swarmfield.fields.formation import FormationParams, plane_basis
 from swarmfield.metrics import (
@@ -35,6 +34,7 @@ from swarmfield.metrics import (
     group_index,
     nn_distances,
 )
+from swarmfield.metrics.series import frame_slices
 from swarmfield.scenario.build import build_formation
 from swarmfield.scenario.schema import Event, Scenario
 from swarmfield.scenario.timeline import base_params, timeline
@@ -81,10 +81,8 @@ def gap_ratio(coord: np.ndarray) -> float:
 
 def min_separation(xy: np.ndarray) -> float:
     """Least distance (ft) between two of the points ``xy`` (n, 2) or (n, 3); inf for n < 2."""
-    if xy.shape[0] < 2:
-        return float("inf")
-    d, _ = cKDTree(xy).query(xy, k=2)
-    return float(d[:, 1].min())
+    d = nn_distances(xy)
+    return float(d.min()) if d.size else float("inf")
 
 
 def frame_recovery(
@@ -179,17 +177,6 @@ def event_kind(event: Event) -> str:
 # -- over a recording ---------------------------------------------------------------------------
 
 
-def _frames(t: np.ndarray):
-    """(t, slice) per recorded instant of rows sorted by t."""
-    if t.size == 0:
-        return
-    cuts = np.flatnonzero(np.diff(t)) + 1
-    starts = np.concatenate([[0], cuts])
-    ends = np.concatenate([cuts, [t.size]])
-    for a, b in zip(starts, ends, strict=True):
-        yield float(t[a]), slice(int(a), int(b))
-
-
 def recovery_series(
     traj_df: pd.DataFrame,
     ref_df: pd.DataFrame,
@@ -220,7 +207,7 @@ def recovery_series(
     centres = ref[cols].to_numpy(dtype=np.float64)
     headings = ref["heading"].to_numpy(dtype=np.float64)
     rows = []
-    for t, sl in _frames(t_all):
+    for t, sl in frame_slices(t_all):
         seg = schedules[0].index(t)  # 0 = before any event (the same for every group)
         j = row_of[t]
         a = alive[sl]

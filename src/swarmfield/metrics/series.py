@@ -18,9 +18,8 @@ from swarmfield.metrics.frame import STEER_LIMIT_TOL, VehicleLimits, frame_metri
 # -- a whole recording ---------------------------------------------------------------------------
 
 
-def _frames(traj: pd.DataFrame):
-    """(t, rows) for each recorded instant, in time order (rows grouped by t as recorded)."""
-    t = traj["t"].to_numpy()
+def frame_slices(t: np.ndarray):
+    """(t, slice) for each recorded instant of rows sorted by time ``t`` (as recorded)."""
     if t.size == 0:
         return
     cuts = np.flatnonzero(np.diff(t)) + 1
@@ -162,7 +161,7 @@ def time_series(
         values = avoid.to_numpy(dtype=np.float64)
         avoid_of = {t: values[k] for k, t in enumerate(avoid.index.to_numpy(dtype=np.float64))}
     rows = []
-    for t, sl in _frames(traj):
+    for t, sl in frame_slices(traj["t"].to_numpy()):
         alive = cols["alive"][sl].astype(bool)
         g = g_all[sl][alive]
         j = row_of[t]
