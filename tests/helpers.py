@@ -193,6 +193,31 @@ class SigintAt:
         return Interrupting(*args, **kwargs)
 
 
+def interrupt_and_resume(monkeypatch: Any, scenario: Any, out: Path, steps: Iterable[int]):
+    """Run ``scenario`` into ``out``, interrupted by SIGINT right after the frame of each of
+    ``steps`` (:class:`SigintAt`), and resume it after every interruption until it is
+    complete. Returns the first interruption (:class:`~swarmfield.run.RunInterrupted`)."""
+    import pytest
+
+    from swarmfield import run as run_module
+    from swarmfield.run import RunInterrupted
+
+    steps = set(steps)
+    monkeypatch.setattr(run_module, "Recorder", SigintAt(steps))
+    with pytest.raises(RunInterrupted) as info:
+        run(scenario, out, plots=False)
+    for _ in range(len(steps)):  # interrupted again while resuming, then resumed to the end
+        try:
+            run(out=out, resume=True, plots=False)
+            break
+        except RunInterrupted:
+            pass
+    monkeypatch.undo()
+    if not read_manifest(out)["complete"]:
+        run(out=out, resume=True, plots=False)
+    return info.value
+
+
 # -- a child run that waits at each commit ------------------------------------------------------
 
 #: Runs ``swarmfield run ARGS``; after every rename of manifest.json (a commit point) it writes

@@ -9,14 +9,19 @@ import tomllib
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from helpers import ReferenceRun, SigintAt, octahedron, on_tilted_ring, recording
+from helpers import (
+    ReferenceRun,
+    interrupt_and_resume,
+    octahedron,
+    on_tilted_ring,
+    recording,
+)
 
 from swarmfield import metrics as M
-from swarmfield import run as run_module
 from swarmfield.fields.formation import FormationParams, plane_basis, ring_radius
 from swarmfield.record.recorder import read_committed
 from swarmfield.result import Result
-from swarmfield.run import RunInterrupted, run
+from swarmfield.run import run
 from swarmfield.simulation import Simulation
 
 #: 30° tilt about the frame's x axis.
@@ -262,15 +267,7 @@ def test_a_3d_run_reports_plane_and_shell_metrics(ring3, shell3):
 @pytest.mark.parametrize("steps", [{5}, {15, 22}], ids=str)
 def test_a_3d_run_resumes_bit_for_bit(tmp_path, ring3, monkeypatch, steps):
     out = tmp_path / "run"
-    monkeypatch.setattr(run_module, "Recorder", SigintAt(steps))
-    with pytest.raises(RunInterrupted):
-        run(ring3.scenario, out, plots=False)
-    while True:
-        try:
-            run(out=out, resume=True, plots=False)
-            break
-        except RunInterrupted:
-            pass
+    interrupt_and_resume(monkeypatch, ring3.scenario, out, steps)
     ring3.assert_same(out, same_chunks=False)
 
 

@@ -12,7 +12,7 @@ import shutil
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from helpers import ReferenceRun, SigintAt, recording, ring
+from helpers import ReferenceRun, SigintAt, interrupt_and_resume, recording, ring
 
 from swarmfield import metrics as M
 from swarmfield import run as run_module
@@ -217,15 +217,7 @@ def test_a_mixed_run_with_group_events_resumes_bit_for_bit(tmp_path, mixed, monk
     """Interrupted before the group is removed (step 30: t = 0.3 s), between the removal and
     the addition, and after the addition."""
     out = tmp_path / "run"
-    monkeypatch.setattr(run_module, "Recorder", SigintAt(steps))
-    with pytest.raises(RunInterrupted):
-        run(mixed.scenario, out, plots=False)
-    while True:
-        try:
-            run(out=out, resume=True, plots=False)
-            break
-        except RunInterrupted:
-            pass
+    interrupt_and_resume(monkeypatch, mixed.scenario, out, steps)
     mixed.assert_same(out, same_chunks=False)
 
 

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import GatedRun, ReferenceRun, SigintAt
+from helpers import GatedRun, ReferenceRun, SigintAt, interrupt_and_resume
 from typer.testing import CliRunner
 
 from swarmfield import run as run_module
@@ -128,19 +128,8 @@ def test_resume_after_a_crash_at_each_commit_step(tmp_path, reference, target, w
 @pytest.mark.parametrize("steps", [{37}, {5, 60}, {99}, {100}], ids=str)
 def test_resume_after_sigint_is_identical(tmp_path, reference, monkeypatch, steps):
     out = tmp_path / "run"
-    monkeypatch.setattr(run_module, "Recorder", SigintAt(steps))
-    with pytest.raises(RunInterrupted) as info:
-        run(reference.scenario, out, plots=False)
-    assert info.value.exit_status == 130
-    for _ in range(len(steps)):  # interrupted again while resuming, then resumed to the end
-        try:
-            run(out=out, resume=True, plots=False)
-            break
-        except RunInterrupted:
-            pass
-    monkeypatch.undo()
-    if not read_manifest(out)["complete"]:
-        run(out=out, resume=True, plots=False)
+    first = interrupt_and_resume(monkeypatch, reference.scenario, out, steps)
+    assert first.exit_status == 130
     reference.assert_same(out, same_chunks=False)
     assert (out / "metrics.json").is_file()
 

@@ -12,7 +12,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from helpers import ReferenceRun, SigintAt, tree_state
+from helpers import ReferenceRun, SigintAt, interrupt_and_resume, tree_state
 from typer.testing import CliRunner
 
 from swarmfield import run as run_module
@@ -99,18 +99,7 @@ def unicycles(tmp_path_factory) -> ReferenceRun:
 def test_trucks_on_a_path_with_events_resume_bitwise(tmp_path, trucks, monkeypatch, steps):
     """Interrupted before the events, between them (twice), and after the path changed."""
     out = tmp_path / "run"
-    monkeypatch.setattr(run_module, "Recorder", SigintAt(steps))
-    with pytest.raises(RunInterrupted):
-        run(trucks.scenario, out, plots=False)
-    for _ in range(len(steps)):
-        try:
-            run(out=out, resume=True, plots=False)
-            break
-        except RunInterrupted:
-            pass
-    monkeypatch.undo()
-    if not read_manifest(out)["complete"]:
-        run(out=out, resume=True, plots=False)
+    interrupt_and_resume(monkeypatch, trucks.scenario, out, steps)
     trucks.assert_same(out, same_chunks=False)
     ref = trucks.table.to_pandas()
     assert ref.robot.nunique() == 8 and not ref[ref.robot == 2].alive.iloc[-1]
