@@ -424,7 +424,7 @@ def flatten_updates(updates: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _table_model(annotation: Any) -> type[BaseModel] | None:
+def table_model(annotation: Any) -> type[BaseModel] | None:
     """The schema table of a field (``X`` or ``X | None``), None for a value or a list."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
@@ -434,6 +434,23 @@ def _table_model(annotation: Any) -> type[BaseModel] | None:
         if isinstance(arg, type) and issubclass(arg, BaseModel):
             return arg
     return None
+
+
+def key_walk(parts: list[str]) -> tuple[int, str | None, type[BaseModel] | None]:
+    """Follow the dotted key path ``parts`` through the schema from :class:`Scenario`.
+
+    Returns (depth, problem, model): ``problem`` None when every part names a key (``model``
+    the table the path ends at, None for a value); ``"value"`` when ``parts[depth]`` follows a
+    value; ``"unknown"`` when ``parts[depth]`` is not a key of ``model``, the table there.
+    """
+    model: type[BaseModel] | None = Scenario
+    for depth, part in enumerate(parts):
+        if model is None:
+            return depth, "value", None
+        if part not in model.model_fields:
+            return depth, "unknown", model
+        model = table_model(model.model_fields[part].annotation)
+    return len(parts), None, model
 
 
 def set_key_problem(key: str) -> str | None:
@@ -447,28 +464,32 @@ def set_key_problem(key: str) -> str | None:
         close = difflib.get_close_matches(parts[0], SETTABLE, n=1, cutoff=0.6)
         hint = f"; did you mean {close[0]!r}?" if close else f"; settable: {', '.join(SETTABLE)}"
         return f"unknown key {key!r}{hint}"
-    model: type[BaseModel] | None = Scenario
-    for depth, part in enumerate(parts):
-        where = ".".join(parts[:depth])
-        if model is None:
-            return f"unknown key {key!r}: {where} is a value, not a table"
+    depth, problem, model = key_walk(parts)
+    where = ".".join(parts[:depth])
+    if problem == "value":
+        return f"unknown key {key!r}: {where} is a value, not a table"
+    if problem == "unknown":
         fields = model.model_fields
-        if part not in fields:
-            close = difflib.get_close_matches(part, list(fields), n=1, cutoff=0.6)
-            if close:
-                hint = ".".join([*parts[:depth], close[0]])
-                return f"unknown key {key!r}; did you mean {hint!r}?"
-            return f"unknown key {key!r}; {where} has: {', '.join(fields)}"
-        model = _table_model(fields[part].annotation)
+        close = difflib.get_close_matches(parts[depth], list(fields), n=1, cutoff=0.6)
+        if close:
+            hint = ".".join([*parts[:depth], close[0]])
+            return f"unknown key {key!r}; did you mean {hint!r}?"
+        return f"unknown key {key!r}; {where} has: {', '.join(fields)}"
     return None
 
 
 def apply_updates(data: dict[str, Any], updates: Any) -> dict[str, Any]:
     """A copy of the scenario dict ``data`` with each ``set`` key path assigned its value."""
+    return assign_paths(data, flatten_updates(updates))
+
+
+def assign_paths(data: Any, updates: Any) -> dict[str, Any]:
+    """A deep copy of scenario ``data`` with each dotted key path of ``updates`` set to its
+    value (a value that is a table replaces the table)."""
     import copy
 
-    out = copy.deepcopy(data)
-    for key, value in flatten_updates(updates).items():
+    out = copy.deepcopy(dict(data))
+    for key, value in dict(updates).items():
         node = out
         parts = key.split(".")
         for part in parts[:-1]:

@@ -26,7 +26,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from swarmfield.scenario.errors import format_error, show
 from swarmfield.scenario.load import ScenarioError, load_scenario, preset_path, read_file
-from swarmfield.scenario.schema import Scenario
+from swarmfield.scenario.schema import Scenario, flatten_updates, key_walk
+from swarmfield.scenario.schema import assign_paths as assign
 from swarmfield.sweep.seeds import run_seeds
 
 Scalar = bool | int | float | str
@@ -330,18 +331,6 @@ def validate_spec(data: Mapping[str, Any], model: type[S], *, where: str = "spec
     return spec
 
 
-def _submodel(annotation: Any) -> type[BaseModel] | None:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    if getattr(annotation, "__origin__", None) is list:
-        return None
-    for arg in getattr(annotation, "__args__", ()) or ():
-        found = _submodel(arg)
-        if found is not None:
-            return found
-    return None
-
-
 def key_problem(key: str) -> str | None:
     """Why ``key`` (a dotted scenario key path) cannot be varied, or None when it can."""
     parts = key.split(".")
@@ -349,18 +338,16 @@ def key_problem(key: str) -> str | None:
         return "not a dotted key path such as avoidance.distance"
     if key in RESERVED:
         return "the run seed comes from `seeds` and `seed`; do not vary it"
-    model: type[BaseModel] | None = Scenario
-    for depth, part in enumerate(parts):
-        where = ".".join(parts[:depth]) or "the scenario"
-        if model is None:
-            return f"unknown scenario key: {where} is a value, not a table"
+    depth, problem, model = key_walk(parts)
+    where = ".".join(parts[:depth]) or "the scenario"
+    if problem == "value":
+        return f"unknown scenario key: {where} is a value, not a table"
+    if problem == "unknown":
         fields = model.model_fields
-        if part not in fields:
-            close = difflib.get_close_matches(part, list(fields), n=1, cutoff=0.6)
-            if close:
-                return f"unknown scenario key; did you mean {'.'.join([*parts[:depth], *close])!r}?"
-            return f"unknown scenario key; {where} has: {', '.join(fields)}"
-        model = _submodel(fields[part].annotation)
+        close = difflib.get_close_matches(parts[depth], list(fields), n=1, cutoff=0.6)
+        if close:
+            return f"unknown scenario key; did you mean {'.'.join([*parts[:depth], *close])!r}?"
+        return f"unknown scenario key; {where} has: {', '.join(fields)}"
     if model is not None and model is not Scenario:
         return f"{key} is a table; name one of its keys: {', '.join(model.model_fields)}"
     return None
@@ -375,7 +362,7 @@ def base_data(spec: _Based | DesignSpec, spec_dir: str | Path = ".") -> dict[str
         data = read_file(p if p.is_absolute() else Path(spec_dir) / p)
     else:
         data = read_file(preset_path(name))
-    updates = flatten(spec.set_)
+    updates = flatten_updates(spec.set_)
     data = assign(data, updates)
     try:
         load_scenario(data)
@@ -383,37 +370,6 @@ def base_data(spec: _Based | DesignSpec, spec_dir: str | Path = ".") -> dict[str
         what = "base with [set]" if updates else "base"
         raise ScenarioError(f"{what} {name!r}: {exc}") from None
     return data
-
-
-# -- key paths ------------------------------------------------------------------------------------
-
-
-def flatten(updates: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"formation": {"d_c": 15}}`` and ``{"formation.d_c": 15}`` → ``{"formation.d_c": 15}``."""
-    out: dict[str, Any] = {}
-    for key, value in updates.items():
-        path = f"{prefix}{key}"
-        if isinstance(value, Mapping) and value:
-            out.update(flatten(value, path + "."))
-        else:
-            out[path] = value
-    return out
-
-
-def assign(data: Mapping[str, Any], updates: Mapping[str, Any]) -> dict[str, Any]:
-    """A deep copy of scenario ``data`` with each dotted key path set to its value."""
-    import copy
-
-    out = copy.deepcopy(dict(data))
-    for key, value in updates.items():
-        node = out
-        parts = key.split(".")
-        for part in parts[:-1]:
-            if not isinstance(node.get(part), dict):
-                node[part] = {}
-            node = node[part]
-        node[parts[-1]] = copy.deepcopy(value)
-    return out
 
 
 # -- points ---------------------------------------------------------------------------------------
