@@ -165,6 +165,23 @@ def _placement_problem(
     return None
 
 
+class _Placed(_Table):
+    """A table that places robots: ``count`` + ``spawn``, or ``positions`` [+ ``headings``]
+    (its subclasses declare those fields, in their own order)."""
+
+    @model_validator(mode="after")
+    def _placement(self) -> _Placed:
+        problem = _placement_problem("", self.count, self.spawn, self.positions, self.headings)
+        if problem is not None:
+            raise ValueError(problem)
+        return self
+
+    @property
+    def n(self) -> int:
+        """Number of robots placed."""
+        return len(self.positions) if self.positions is not None else int(self.count or 0)
+
+
 def _override_table(model: type[BaseModel], name: str, shared: tuple[str, ...]):
     """``model`` with every field optional (None: the scenario's value), less ``shared``."""
     fields: dict[str, Any] = {
@@ -177,7 +194,7 @@ FormationOverride = _override_table(Formation, "FormationOverride", ("center", "
 AvoidanceOverride = _override_table(Avoidance, "AvoidanceOverride", ())
 
 
-class GroupTable(_Table):
+class GroupTable(_Placed):
     """One ``[[swarm.groups]]`` entry: robots of one kind, with their own parameters.
 
     ``vehicle`` is a model name or ``{ model = "...", <its [vehicle] parameters> }``;
@@ -194,18 +211,6 @@ class GroupTable(_Table):
     headings: list[Finite] | None = None
     formation: FormationOverride | None = None
     avoidance: AvoidanceOverride | None = None
-
-    @model_validator(mode="after")
-    def _placement(self) -> GroupTable:
-        problem = _placement_problem("", self.count, self.spawn, self.positions, self.headings)
-        if problem is not None:
-            raise ValueError(problem)
-        return self
-
-    @property
-    def n(self) -> int:
-        """Number of robots at the start."""
-        return len(self.positions) if self.positions is not None else int(self.count or 0)
 
     @property
     def model(self) -> str:
@@ -349,7 +354,7 @@ class Record(_Table):
 SETTABLE = ("formation", "avoidance", "attraction", "path", "obstacles", "vehicle")
 
 
-class Addition(_Table):
+class Addition(_Placed):
     """``add = {…}`` of an event: new robots, in the spawn forms of ``[swarm]``, joining
     ``group`` (the first group when not given)."""
 
@@ -358,18 +363,6 @@ class Addition(_Table):
     positions: list[Vec] | None = None
     headings: list[Finite] | None = None
     group: str | None = None
-
-    @model_validator(mode="after")
-    def _placement(self) -> Addition:
-        problem = _placement_problem("", self.count, self.spawn, self.positions, self.headings)
-        if problem is not None:
-            raise ValueError(problem)
-        return self
-
-    @property
-    def n(self) -> int:
-        """Number of robots added."""
-        return len(self.positions) if self.positions is not None else int(self.count or 0)
 
 
 class Scatter(_Table):
