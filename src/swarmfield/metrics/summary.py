@@ -106,6 +106,28 @@ def summarize(
     return out
 
 
+#: Final-window means of the shape and band columns: (column, how, name after ``final_``).
+_FINAL_KEYS = (
+    ("band_fraction", "mean", "band_fraction"),
+    ("angular_gap_cv", "mean", "angular_gap_cv"),
+    ("center_distance_mean_ft", "mean", "center_distance_mean_ft"),
+    ("shape_ratio", "mean", "shape_ratio"),
+    ("shape_long_axis_deg", "mean", "shape_long_axis_deg"),
+    ("shape_major_ft", "mean", "shape_major_ft"),
+    ("shape_minor_ft", "mean", "shape_minor_ft"),
+    ("along_track_ft", "mean", "along_track_ft"),
+    ("across_width_ft", "mean", "across_width_ft"),
+    ("vertical_offset_ft", "mean", "vertical_offset_ft"),
+)
+#: After convergence: (column, how, name after ``converged_``).
+_CONVERGED_KEYS = (
+    ("band_error_max_ft", "max", "band_error_max_ft"),
+    ("plane_offset_max_ft", "max", "plane_offset_max_ft"),
+    ("min_separation_ft", "min", "min_separation_ft"),
+    ("min_separation_avoid_ratio", "min", "min_separation_avoid_ratio"),
+)
+
+
 def _shape_summary(
     series: pd.DataFrame, fin: pd.DataFrame, target_radius: float, window: float
 ) -> dict[str, Any]:
@@ -115,20 +137,7 @@ def _shape_summary(
         out["band_tol_ft"] = band_tolerance(target_radius)
         if "band_tol_ft" in fin and np.isfinite(fin["band_tol_ft"].iloc[-1]):
             out["band_tol_ft"] = float(fin["band_tol_ft"].iloc[-1])
-    for key, how in (
-        ("band_fraction", "mean"),
-        ("angular_gap_cv", "mean"),
-        ("center_distance_mean_ft", "mean"),
-        ("shape_ratio", "mean"),
-        ("shape_long_axis_deg", "mean"),
-        ("shape_major_ft", "mean"),
-        ("shape_minor_ft", "mean"),
-        ("along_track_ft", "mean"),
-        ("across_width_ft", "mean"),
-        ("vertical_offset_ft", "mean"),
-    ):
-        if key in fin:
-            out[f"final_{key}"] = _opt(getattr(fin[key], how)())
+    out.update(_reduce(fin, _FINAL_KEYS))
     if "cross_track_ft" in fin:
         out["final_cross_track_max_ft"] = _opt(fin["cross_track_ft"].abs().max())
     tc = convergence(series, target_radius, window)
@@ -141,14 +150,7 @@ def _shape_summary(
             out["converged_shape_ratio_min"] = _opt(after["shape_ratio"].min())
             out["converged_long_axis_deg_mean"] = _opt(after["shape_long_axis_deg"].mean())
         out["converged_center_distance_mean_ft"] = _opt(after["center_distance_mean_ft"].mean())
-        for col, how in (
-            ("band_error_max_ft", "max"),
-            ("plane_offset_max_ft", "max"),
-            ("min_separation_ft", "min"),
-            ("min_separation_avoid_ratio", "min"),
-        ):
-            if col in after:
-                out[f"converged_{col}"] = _opt(getattr(after[col], how)())
+        out.update(_reduce(after, _CONVERGED_KEYS, prefix="converged_"))
     return out
 
 
