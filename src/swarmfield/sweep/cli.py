@@ -31,6 +31,9 @@ Workers = Annotated[
     int | None,
     typer.Option("--workers", "-w", help="Processes of the local cluster (default: one per CPU)."),
 ]
+StudyDir = Annotated[
+    Path | None, typer.Option("--out", "-o", help="Study directory (default: runs/STEM).")
+]
 Force = Annotated[
     bool, typer.Option(help="Discard the rows of a directory that holds another study.")
 ]
@@ -212,9 +215,7 @@ def design(
 
 def tune(
     spec: Annotated[Path, typer.Argument(help="Tune file (TOML or YAML).")],
-    out_dir: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Study directory (default: runs/STEM).")
-    ] = None,
+    out_dir: StudyDir = None,
     scheduler: Scheduler = None,
     workers: Workers = None,
     trials: Annotated[int | None, typer.Option(help="Override the file's trials.")] = None,
@@ -257,9 +258,7 @@ def tune(
 
 def sensitivity(
     spec: Annotated[Path, typer.Argument(help="Sensitivity file (TOML or YAML).")],
-    out_dir: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Study directory (default: runs/STEM).")
-    ] = None,
+    out_dir: StudyDir = None,
     scheduler: Scheduler = None,
     workers: Workers = None,
     samples: Annotated[int | None, typer.Option(help="Override N (a power of 2).")] = None,
