@@ -69,6 +69,14 @@ class Grid(_Spec):
         return [float(self.start + k * self.step) for k in range(n)]
 
 
+def _check_range(low: float, high: float, log: bool) -> None:
+    """A range ``[low, high]`` (log-spaced when ``log``) of a sweep axis or a parameter."""
+    if not high > low:
+        raise ValueError(f"high = {show(high)}: must be > low = {show(low)}")
+    if log and low <= 0:
+        raise ValueError("log = true needs low > 0")
+
+
 class Random(_Spec):
     """``random = {low, high, count, seed}``: values drawn uniformly (or log-uniformly)."""
 
@@ -82,10 +90,7 @@ class Random(_Spec):
 
     @model_validator(mode="after")
     def _range(self) -> Random:
-        if not self.high > self.low:
-            raise ValueError(f"high = {show(self.high)}: must be > low = {show(self.low)}")
-        if self.log and self.low <= 0:
-            raise ValueError("log = true needs low > 0")
+        _check_range(self.low, self.high, self.log)
         if self.integer and self.log:
             raise ValueError("integer and log cannot be combined")
         return self
@@ -184,10 +189,7 @@ class Param(_Spec):
 
     @model_validator(mode="after")
     def _range(self) -> Param:
-        if not self.high > self.low:
-            raise ValueError(f"high = {show(self.high)}: must be > low = {show(self.low)}")
-        if self.log and self.low <= 0:
-            raise ValueError("log = true needs low > 0")
+        _check_range(self.low, self.high, self.log)
         return self
 
 
