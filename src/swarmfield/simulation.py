@@ -34,7 +34,7 @@ from swarmfield.engine import Diagnostics, Model, SwarmState
 from swarmfield.reference import ReferenceState
 from swarmfield.scenario.build import build_model, initial_state
 from swarmfield.scenario.load import load_scenario
-from swarmfield.scenario.schema import Event, Scenario, flatten_updates, set_key_problem
+from swarmfield.scenario.schema import Event, Scenario, set_problem
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -179,10 +179,9 @@ class Simulation:
         e = events.parse_event(dict(fields) if event is None else event)
         if events.event_step(e.at, self.scenario.dt) < self.state.step:
             raise events.EventError(f"event at = {e.at!r}: in the past (t = {self.t:.6g} s)")
-        for key in flatten_updates(e.set or {}):
-            problem = set_key_problem(key)
-            if problem is not None:
-                raise events.EventError(f"event set: {problem}")
+        problem = set_problem(e.set or {})
+        if problem is not None:
+            raise events.EventError(f"event set: {problem}")
         k = len(self.events)
         while k > self.event_index and self.events[k - 1].at > e.at:
             k -= 1

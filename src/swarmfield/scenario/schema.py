@@ -471,6 +471,15 @@ def set_key_problem(key: str) -> str | None:
     return None
 
 
+def set_problem(updates: Any) -> str | None:
+    """Why one of the keys of a ``set`` table cannot be set (the first), or None."""
+    for key in flatten_updates(updates):
+        problem = set_key_problem(key)
+        if problem is not None:
+            return problem
+    return None
+
+
 def apply_updates(data: dict[str, Any], updates: Any) -> dict[str, Any]:
     """A copy of the scenario dict ``data`` with each ``set`` key path assigned its value."""
     return assign_paths(data, flatten_updates(updates))
@@ -524,11 +533,9 @@ def check_events(sc: Scenario) -> None:
             if name not in groups:
                 raise ValueError(f"{where}: unknown group {name!r}; groups: {', '.join(groups)}")
         count += e.add.n if e.add is not None else 0
-        if e.set is not None:
-            for key in flatten_updates(e.set):
-                problem = set_key_problem(key)
-                if problem is not None:
-                    raise ValueError(f"{where}.set: {problem}")
+        problem = set_problem(e.set) if e.set is not None else None
+        if problem is not None:
+            raise ValueError(f"{where}.set: {problem}")
 
 
 class Scenario(_Table):

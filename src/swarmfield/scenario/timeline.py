@@ -18,7 +18,7 @@ from swarmfield.scenario.schema import (
     Scenario,
     apply_updates,
     flatten_updates,
-    set_key_problem,
+    set_problem,
 )
 from swarmfield.scenario.validate import validate
 
@@ -40,10 +40,9 @@ def updated_params(params: Scenario, updates: Mapping[str, Any]) -> Scenario:
     flat = flatten_updates(updates)
     if not flat:
         raise EventError("set: nothing to set")
-    for key in flat:
-        problem = set_key_problem(key)
-        if problem is not None:
-            raise EventError(f"set: {problem}")
+    problem = set_problem(flat)
+    if problem is not None:
+        raise EventError(f"set: {problem}")
     data = params.to_dict()
     data.pop("events", None)
     try:
