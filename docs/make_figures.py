@@ -413,17 +413,18 @@ def variant_figure(runs: dict[str, Path]) -> None:
         'eq. (16) literal: inner = "s_attract"',
     ]
     keys = ["as shipped", *labels[1:]]
-    fig = Figure(figsize=(15.0, 2.7), layout="constrained")
-    axs = fig.subplots(1, 5)
+    fig = Figure(figsize=(15.0, 5.6), layout="constrained")
+    axs = fig.subplots(1, 5, sharey=True)
     for ax, key, label in zip(axs, keys, labels, strict=True):
         res = Result(runs[key])
         t_end = float(res.trajectory()["t"].max())
         p = res.plot_snapshots(ax=ax, times=[t_end])
         p.axes.set_title(label, fontsize=9)
         p.axes.legend(fontsize=6, loc="lower left")
+        # the end state, near the band (the paths come in from the left, x < 85 ft)
         p.axes.set_aspect("equal", adjustable="box")
-        p.axes.set_xlim(-30.0, 110.0)
-        p.axes.set_ylim(-30.0, 30.0)
+        p.axes.set_xlim(82.0, 118.0)
+        p.axes.set_ylim(-27.0, 27.0)
     save(fig, "errata-gradient")
 
 
