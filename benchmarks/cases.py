@@ -232,33 +232,27 @@ def _step_parts(spec: dict) -> dict:
 
     from swarmfield import compiled
     from swarmfield.compiled import loop
-    from swarmfield.fields import avoidance as av
-    from swarmfield.neighbors import cells
 
     n = spec["n"]
     sim = Simulation(swarm_scenario(n, "rc_truck"))
     s1, _ = engine.advance(sim.model, sim.state, 3)
     args, _ = compiled.kernel_args(sim.model, s1, 1)
     x0, alive, act, group, _, ref, tb = args
-    X, ids, grp = loop._gather(x0, act, group)
-    ws = cells.workspace(X.shape[0])
-    cells.build(X, 2, ids, grp, tb.rc, ws)
+    X, ids, grp = loop.gather(x0, act, group)
+    ws = loop.new_workspace(X.shape[0])
+    loop.build(X, ids, grp, tb, ws)
     o = ws.order.copy()
     X, ids, grp = np.ascontiguousarray(X[o]), ids[o].copy(), grp[o].copy()
     XN, near, clear = np.empty_like(X), np.empty(n), np.empty(n)
 
     def build():
-        return cells.build(X, 2, ids, grp, tb.rc, ws)
-
-    _, dense, nx, ny, nz, mask = build()
+        return loop.build(X, ids, grp, tb, ws)
 
     def build_sweep():
-        build()
-        cells.sweep(av.avoidance_pair_eq11, tb.avoid, dense, False, nx, ny, nz, mask,
-                    tb.rc * tb.rc, ws)  # fmt: skip
+        loop.neighbours(X, ids, grp, tb, ws)
 
     def rows():
-        loop.rows_part(0, n, X, ws, ref, 0, tb, XN, near, clear)
+        loop.rows(0, n, X, ws, ref, 0, tb, XN, near, clear)
 
     reps = spec.get("repeats", 5)
     t_build = _timed(build, reps)[0]
@@ -282,10 +276,13 @@ def _step_parts(spec: dict) -> dict:
 
 
 def case_transcendentals(spec: dict) -> dict:
-    """ns per call of the elementary functions the step calls, as compiled by numba (the C
-    library's, one value at a time): independent calls (throughput, what a robot loop sees)
-    and a dependent chain (latency); numpy's vectorised ufuncs for comparison."""
+    """ns per value of the elementary functions: the C library's as numba compiles them (one
+    value at a time: independent calls, what a robot loop sees, and a dependent chain, the
+    latency), :mod:`swarmfield._math`'s in a loop LLVM vectorises (what the step uses), and
+    numpy's vectorised ufuncs for comparison."""
     import numba
+
+    from swarmfield import _math as fm
 
     n = spec.get("n", 1_000_000)
     x = np.random.default_rng(1).uniform(-5.0, 5.0, n)
@@ -318,10 +315,33 @@ def case_transcendentals(spec: dict) -> dict:
             s = math.exp(-abs(x[i] + 1e-3 * s))
         return s
 
+    @numba.njit(cache=False)
+    def v_exp(x, o):
+        for i in range(x.size):
+            o[i] = fm.exp(x[i])
+
+    @numba.njit(cache=False)
+    def v_sin(x, o):
+        for i in range(x.size):
+            o[i] = fm.sin(x[i])
+
+    @numba.njit(cache=False)
+    def v_atan2(x, o):
+        for i in range(x.size):
+            o[i] = fm.atan2(x[i], 1.3)
+
+    @numba.njit(cache=False)
+    def v_sqrt(x, o):
+        for i in range(x.size):
+            o[i] = fm.sqrt(abs(x[i]))
+
     res: dict = {}
     for name, fn in (("exp", f_exp), ("sin", f_sin), ("atan2", f_atan2), ("sqrt", f_sqrt)):
         fn(x, out)
         res[f"numba_{name}_ns"] = _timed(lambda f=fn: f(x, out), 5)[0] / n * 1e9
+    for name, fn in (("exp", v_exp), ("sin", v_sin), ("atan2", v_atan2), ("sqrt", v_sqrt)):
+        fn(x, out)
+        res[f"vectorised_{name}_ns"] = _timed(lambda f=fn: f(x, out), 5)[0] / n * 1e9
     chain_exp(x)
     res["numba_exp_dependent_ns"] = _timed(lambda: chain_exp(x), 5)[0] / n * 1e9
     ax = np.abs(x)
@@ -333,40 +353,39 @@ def case_transcendentals(spec: dict) -> dict:
 
 def case_vectorisation(spec: dict) -> dict:
     """What of the step's hot loops LLVM vectorised, read from their optimised LLVM IR: per
-    function, the instructions on vectors of doubles (``<k x double>``) and the calls of the C
-    library's transcendental functions (each a scalar call; a function's IR holds what LLVM
-    inlined into it, its other callees are calls). Run in an empty numba cache
-    (``"cache": "cold"``): a function loaded from the cache has no IR to read."""
+    function, the instructions on vectors of doubles (``<k x double>``, and the widest k), the
+    transcendental functions called one value at a time (the C library's or LLVM's scalar
+    intrinsics), and the scalar square roots. A function's IR holds what LLVM inlined into it
+    (for the stages below, the whole per-robot or per-pair physics). Run in an empty numba
+    cache (``"cache": "cold"``): a function loaded from the cache has no IR to read."""
     import re
 
-    from swarmfield.compiled import loop
-    from swarmfield.fields import avoidance, formation, limiting
+    from swarmfield.compiled import lanes
     from swarmfield.neighbors import cells
-    from swarmfield.vehicles import rc_truck
 
     sim = Simulation(swarm_scenario(spec.get("n", 1000), "rc_truck"))
     engine.advance(replace(sim.model, backend="numba"), sim.state, 1)
     out: dict = {}
     hot = {
-        "cells.dense_layer (pair sweep)": cells.dense_layer,
-        "avoidance.avoidance_pair_eq11 (pair term)": avoidance.avoidance_pair_eq11,
-        "limiting.sigmoid_ratio": limiting.sigmoid_ratio,
+        "lanes.batch (per-robot pass: eq. 15/16, the truck)": lanes.batch,
+        "cells._flush (pair terms of eq. 11, then their sums)": cells._flush,
+        "cells.dense_layer (pair screening)": cells.dense_layer,
         "cells.build (cell list)": cells.build,
-        "loop.rows_part (per-robot pass)": loop.rows_part,
-        "formation.formation_eq6": formation.formation_eq6,
-        "rc_truck.truck_step_row": rc_truck.truck_step_row,
     }
     for name, fn in hot.items():
         if not fn.signatures:
             out[name] = "not compiled in this process (loaded from the cache?)"
             continue
         ir = fn.inspect_llvm(fn.signatures[0])
+        widths = [int(k) for k in re.findall(r"<(\d+) x double>", ir)]
         out[name] = {
-            "vector_double_instructions": len(re.findall(r"<\d+ x double>", ir)),
-            "scalar_calls": {  # numba lowers exp/sin/cos to LLVM's intrinsics, atan2 to libm
+            "vector_double_instructions": len(widths),
+            "widest_vector": max(widths, default=1),
+            "scalar_calls": {  # the C library's, or LLVM's scalar intrinsics
                 f: len(re.findall(rf"call [^\n]*@(?:llvm\.)?{f}(?:\.f64)?\(", ir))
-                for f in ("exp", "sin", "cos", "atan2")
+                for f in ("exp", "sin", "cos", "atan2", "fmod")
             },
+            "scalar_sqrt": len(re.findall(r"@llvm\.sqrt\.f64\(", ir)),
         }
     return out
 

@@ -210,7 +210,7 @@ def _rate_of(results: list[dict], vehicle: str, n: int) -> float | None:
 
 
 def targets(results: list[dict], cli: dict) -> dict:
-    """The speed and memory targets (issues 5 and 9) against what this run reached."""
+    """The speed and memory targets (issues 5, 9 and 14) against what this run reached."""
     out: dict = {}
     pc = _pick(results, case="paper_circle")
     if pc and "result" in pc[0]:
@@ -249,6 +249,12 @@ def targets(results: list[dict], cli: dict) -> dict:
             entry = _target("max/min <= 2 over N = 1e3 … 1e6", ratio, ratio <= 2)
             entry["span"] = f"N = {min(sizes)} … {max(sizes)}"
             out[f"flat_cost_{vehicle}"] = entry
+    # the SIMD step's goals (not met yet: docs/performance.md says what bounds the step)
+    if truck is not None:
+        out["rc_truck_1e5_simd_goal"] = _target(">= 1e7", truck, truck >= 1e7)
+    if pc and "result" in pc[0]:
+        rtf = pc[0]["result"]["fused_chunks"]["realtime_factor"]
+        out["paper_circle_realtime_factor_simd_goal"] = _target(">= 3000", rtf, rtf >= 3000)
     figs = _pick(results, case="figure_presets")
     if figs and "result" in figs[0]:
         for name, r in figs[0]["result"].items():

@@ -78,6 +78,7 @@ def test_plan_names_only_known_cases_and_targets_read_them():
     assert t["rc_truck_1e5_robot_steps_per_s"]["met"]
     assert not t["mixed_1e5_over_rc_truck"]["met"]  # 0.75 < 0.8
     assert t["uav_3d_1e5_robot_steps_per_s"]["met"]
+    assert not t["rc_truck_1e5_simd_goal"]["met"]  # 4e6 < 1e7
 
 
 def test_step_parts_and_transcendentals_report_positive_costs():
@@ -89,10 +90,12 @@ def test_step_parts_and_transcendentals_report_positive_costs():
     assert all(v > 0 for v in t.values())
 
 
-def test_vectorisation_report_reads_the_hot_loops_ir(tmp_path):
-    """Run in an empty numba cache (in-process functions may come from the cache, with no
-    IR): every hot function is compiled and its IR read (vector instructions or scalar
-    calls counted, so a change to either shows in the benchmark report)."""
+def test_the_hot_loops_vectorise(tmp_path):
+    """The per-robot pass and the pair terms compile to instructions on vectors of doubles,
+    with no transcendental function called one value at a time (read from the optimised LLVM
+    IR, in an empty numba cache: a function loaded from the cache has no IR). A change that
+    stops either loop vectorising (a branch, a call, a tuple indexed at run time) fails here.
+    """
     import json
     import os
     import subprocess
@@ -104,7 +107,9 @@ def test_vectorisation_report_reads_the_hot_loops_ir(tmp_path):
         capture_output=True, text=True, env=env, check=True,
     )  # fmt: skip
     result = json.loads(proc.stdout.strip().splitlines()[-1])["result"]
-    rows = result["loop.rows_part (per-robot pass)"]
-    assert isinstance(rows, dict), rows
-    assert rows["vector_double_instructions"] + sum(rows["scalar_calls"].values()) > 0
-    assert all(isinstance(v, dict) for k, v in result.items() if "(" in k or "." in k)
+    assert all(isinstance(v, dict) for k, v in result.items() if "(" in k), result
+    for name in ("lanes.batch", "cells._flush"):
+        (fn,) = [v for k, v in result.items() if k.startswith(name)]
+        assert fn["widest_vector"] >= 2, (name, fn)
+        assert fn["vector_double_instructions"] > 100, (name, fn)
+        assert sum(fn["scalar_calls"].values()) == 0, (name, fn)

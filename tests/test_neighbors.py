@@ -14,6 +14,7 @@ import math
 import warnings
 from dataclasses import replace
 
+import numba
 import numpy as np
 import oracles as O
 import pytest
@@ -297,11 +298,23 @@ def strict():
         yield
 
 
+@numba.njit
+def _build(X, dim, ids, tab, rc, ws):
+    """cells.build from Python (it is compiled-only: no Python entry point of its own)."""
+    return cells.build(X, dim, ids, tab, rc, ws)
+
+
+@numba.njit
+def _coincident(i, j, dim):
+    """coincident_direction from Python (compiled-only, like every per-pair function)."""
+    return coincident_direction(i, j, dim)
+
+
 def layout(p, rc):
     """The cell list's layout for positions p: True = dense, False = hashed."""
     m = p.shape[0]
     ws = cells.workspace(m)
-    ok, dense, *_ = cells.build(np.ascontiguousarray(p), p.shape[1], np.arange(m),
+    ok, dense, *_ = _build(np.ascontiguousarray(p), p.shape[1], np.arange(m),
                                 np.zeros(m, dtype=np.int64), rc, ws)  # fmt: skip
     assert ok
     return bool(dense)
@@ -352,10 +365,10 @@ def test_coincident_robots_are_pushed_apart_along_the_documented_direction(dim):
     np.testing.assert_allclose(out[:3].sum(axis=0), 0.0, atol=1e-15)
     np.testing.assert_array_equal(near, [0.0, 0.0, 0.0, np.inf])
     for i, j in ((0, 1), (5, 2), (123456, 7)):
-        e = np.array(coincident_direction(i, j, dim))
+        e = np.array(_coincident(i, j, dim))
         np.testing.assert_allclose(e, O.coincident_direction(i, j, dim), rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(np.linalg.norm(e), 1.0)
-        np.testing.assert_array_equal(e, -np.array(coincident_direction(j, i, dim)))
+        np.testing.assert_array_equal(e, -np.array(_coincident(j, i, dim)))
         assert (e[2] != 0.0) == (dim == 3)
     grad, _ = robot_avoidance(p, np.ones(4, bool), with_params(P, shape="gradient"))
     np.testing.assert_array_equal(grad, 0.0)  # g(0) = 0: no push at contact
@@ -380,16 +393,22 @@ def _probe_term(dx, dy, dz, r2, id_a, id_b, rec):
     return 1.0, 0.0, 0.0
 
 
+@scalar
+def _probe_lane(dx, dy, dz, r2, rec):
+    """:func:`_probe_term` as the lane term (half of the pairs, to check both paths count)."""
+    return 1.0, 0.0, 0.0, r2 < 0.5 * rec.rc2
+
+
 def _probe_sums(p, tab, records):
     """The probe term's per-robot sums for robots with parameter rows ``tab``."""
     m = p.shape[0]
     ws = cells.workspace(m)
     rc = float(records[0].rc)
-    ok, dense, nx, ny, nz, mask = cells.build(np.ascontiguousarray(p), p.shape[1], np.arange(m),
+    ok, dense, nx, ny, nz, mask = _build(np.ascontiguousarray(p), p.shape[1], np.arange(m),
                                               tab, rc, ws)  # fmt: skip
     assert ok
-    cells.sweep(_probe_term, table(AVOIDANCE_DTYPE, records), dense, p.shape[1] == 3, nx, ny,
-                nz, mask, rc * rc, ws)  # fmt: skip
+    cells.sweep(_probe_term, _probe_lane, table(AVOIDANCE_DTYPE, records), dense, p.shape[1] == 3,
+                nx, ny, nz, mask, rc * rc, ws)  # fmt: skip
     return ws.acc[:, 0].copy()
 
 

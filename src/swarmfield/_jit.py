@@ -26,7 +26,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent
 #: Packages (and modules) whose source is compiled into the entry points.
-COMPILED_PACKAGES = ("fields", "vehicles", "neighbors", "sensing", "compiled", "_jit.py")
+COMPILED_PACKAGES = (
+    "fields", "vehicles", "neighbors", "sensing", "compiled", "_jit.py", "_math.py", "_scratch.py",
+)  # fmt: skip
 
 #: ``NUMBA_DISABLE_JIT=1``: every function below is plain Python.
 DISABLED = bool(numba.config.DISABLE_JIT)
@@ -97,9 +99,53 @@ def _install_locator() -> None:
 _install_locator()
 
 
+class CompiledOnly(numba.core.registry.CPUDispatcher):
+    """A compiled function without a Python entry point (:func:`scalar`, :func:`stage`).
+
+    numba builds each function's wrappers for calls from Python (and for ``cfunc``) even when
+    only compiled code calls it; for the physics' per-robot functions, which compiled code
+    always inlines, that was ≈ 1.5 s of a fresh machine's first run. Without the wrapper a
+    call from Python would crash the interpreter, so it raises instead.
+    """
+
+    def __call__(self, *args, **kwargs):
+        f = self.py_func
+        raise TypeError(
+            f"{f.__module__}.{f.__qualname__} runs only inside swarmfield's compiled code (it "
+            "has no Python entry point); call the array function or driver built on it"
+        )
+
+
+def _compiled_only(**options):
+    """``numba.njit`` of a function that only compiled code calls (:class:`CompiledOnly`)."""
+
+    def deco(fn):
+        d = numba.njit(fn, fastmath=False, cache=False, nogil=True, error_model="numpy",
+                       no_cpython_wrapper=True, no_cfunc_wrapper=True, **options)  # fmt: skip
+        if not DISABLED:
+            d.__class__ = CompiledOnly
+        return d
+
+    return deco
+
+
 def scalar(fn):
-    """Compile a per-robot or per-pair function (compiled into its callers, not cached)."""
-    return numba.njit(fn, fastmath=False, cache=False, nogil=True)
+    """Compile a per-robot or per-pair function, inlined by LLVM into whatever calls it.
+
+    Inlined always (``forceinline``): a loop over robots or pairs vectorises only when its
+    body is one piece of straight-line code. Division by zero gives inf or NaN as in numpy
+    (``error_model="numpy"``): the Python model's check is a branch, which stops the
+    vectoriser, and the step checks every new row for finite values anyway. Called from
+    compiled code only (:class:`CompiledOnly`): the array functions are its Python face.
+    """
+    return _compiled_only(forceinline=True)(fn)
+
+
+def stage(fn):
+    """Compile a part of a driver that holds loops of its own (a stage of the fused step):
+    a function its callers call, not inlined into them (that would only repeat its code).
+    Called from compiled code only (:class:`CompiledOnly`)."""
+    return _compiled_only()(fn)
 
 
 def inline(fn):
@@ -114,12 +160,13 @@ def inline(fn):
     the serial kernel's compilation went from ≈ 10.2 s to ≈ 8.5 s; speed and results the
     same).
     """
-    return numba.njit(fn, fastmath=False, cache=False, nogil=True, inline="always")
+    return numba.njit(fn, fastmath=False, cache=False, nogil=True, inline="always",
+                      error_model="numpy")  # fmt: skip
 
 
 def driver(fn):
     """Compile an entry point called from Python: cached on disk, GIL released."""
-    return numba.njit(fn, fastmath=False, cache=True, nogil=True)
+    return numba.njit(fn, fastmath=False, cache=True, nogil=True, error_model="numpy")
 
 
 def table(dtype, records=()) -> np.ndarray:
@@ -150,12 +197,14 @@ def threads() -> int:
 
 
 __all__ = [
+    "CompiledOnly",
     "DISABLED",
     "driver",
     "inline",
     "package_stamp",
     "record",
     "scalar",
+    "stage",
     "table",
     "threads",
 ]

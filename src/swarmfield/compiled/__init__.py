@@ -117,7 +117,16 @@ def advance(model: Any, state: Any, n: int) -> tuple:
         x, nearest, clearance, done, status = loop.kernel_serial(*args)
     if status == loop.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
+    _lost_clearance(args, clearance)
     return x, int(done), nearest, clearance, distances, None
+
+
+def _lost_clearance(args: tuple, clearance: np.ndarray) -> None:
+    """The obstacle clearance of the lost robots (they keep their rows; the kernels leave it
+    inf) into ``clearance``, where there are lost robots and obstacles."""
+    x0, alive, act, _, _, _, tb = args
+    if act.size < alive.size and tb.orad.size:
+        loop.lost_clearance(x0, alive, tb, clearance)
 
 
 def _advance_sensed(model: Any, state: Any, args: tuple, distances: np.ndarray) -> tuple:
@@ -140,6 +149,7 @@ def _advance_sensed(model: Any, state: Any, args: tuple, distances: np.ndarray) 
     x, E, H, EH, nearest, clearance, done, status = out
     if status == sensed.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
+    _lost_clearance(args, clearance)
     return x, int(done), nearest, clearance, distances, (E, H, EH)
 
 

@@ -1,18 +1,18 @@
 """The fused step: command (eq. 15/16) and vehicle update of every robot, in compiled code.
 
-Per step: the cell list (:mod:`swarmfield.neighbors.cells`, with the avoidance evaluator
-:func:`~swarmfield.fields.avoidance.avoidance_pair_eq11`) gives each live robot its robot–robot
-sum; one pass over the robots (:func:`rows`) then forms the command of eq. (15)/(16)
-(:func:`~swarmfield.fields.command.command_eq15_16`, with the robot's own group's records),
-advances its vehicle (:func:`~swarmfield.vehicles.dispatch.vehicle_step`) and checks the new
-row is finite. Lost robots keep their row. A mixed swarm is one pass: each robot reads the
-records of its group.
+Per step: the cell list (:mod:`swarmfield.neighbors.cells`, with the avoidance evaluators
+:func:`~swarmfield.fields.avoidance.avoidance_pair_eq11` and its lane form
+:func:`~swarmfield.fields.avoidance.avoidance_lane_eq11`) gives each live robot its
+robot–robot sum; one pass over the robots (:func:`.lanes.rows_part`, in batches of one
+group's robots whose stages LLVM vectorises) then forms the command of eq. (15)/(16) with the
+robot's own group's records, advances its vehicle and checks the new row is finite. Lost
+robots keep their row. A mixed swarm is one pass: each robot reads the records of its group.
 
 Two drivers, bitwise the same result:
 
 - :func:`kernel_serial` loops over all n steps inside one compiled call (one thread);
 - the threaded driver (:mod:`.threaded`) runs each step's parts (:func:`build`, the sweep
-  work items, :func:`rows_part`) on a pool of Python threads; the parts release the GIL. Each
+  work items, :func:`rows`) on a pool of Python threads; the parts release the GIL. Each
   work item writes only its own rows, and every robot receives its terms in an order fixed
   by the positions alone.
 
@@ -29,12 +29,13 @@ import math
 
 import numpy as np
 
-from swarmfield._jit import driver, inline, scalar
+from swarmfield import _math as fm
+from swarmfield._jit import driver, inline, stage
+from swarmfield.compiled import lanes
 from swarmfield.fields import avoidance as av
-from swarmfield.fields.command import command_eq15_16, command_terms_eq15_16, reference_at
+from swarmfield.fields.command import command_terms_eq15_16, reference_at
 from swarmfield.neighbors import cells
-from swarmfield.vehicles.base import load_row, store_row
-from swarmfield.vehicles.dispatch import vehicle_step
+from swarmfield.vehicles.base import load_row
 
 STATUS_OK, STATUS_NONFINITE, STATUS_BAD_POSITION = 0, 1, 2
 
@@ -51,42 +52,12 @@ def neighbours(X, ids, tab, tb, ws):
         return cells.load_unsorted(X, dim, ids, tab, ws)
     ok, dense, nx, ny, nz, mask = cells.build(X, dim, ids, tab, tb.rc, ws)
     if ok and ids.size >= 2:
-        cells.sweep(av.avoidance_pair_eq11, tb.avoid, dense, dim == 3, nx, ny, nz, mask,
-                    tb.rc * tb.rc, ws)  # fmt: skip
+        cells.sweep(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, dense, dim == 3, nx,
+                    ny, nz, mask, tb.rc * tb.rc, ws)  # fmt: skip
     return ok
 
 
-@scalar
-def rows_part(lo, hi, X, ws, R, k, tb, XN, near, clear):
-    """Command and vehicle step of the live robots lo … hi − 1 in canonical order.
-
-    Robot u reads its state X[order[u]] (internal order), its group ``ws.stab[u]`` and its
-    robot–robot sum ``ws.acc[u]``, and writes its new state XN[u] and its diagnostics near[u]
-    (ft to the nearest neighbour within the cut-off), clear[u] (ft to the nearest obstacle
-    surface): XN is in canonical order, the next step's internal order. Returns how many new
-    states are not finite.
-    """
-    bad = 0
-    order = ws.order
-    acc = ws.acc
-    ref = reference_at(R, k)
-    for u in range(lo, hi):
-        t = order[u]
-        g = ws.stab[u]
-        row = load_row(X, t, tb.cmap)
-        ux, uy, uz, clearance = command_eq15_16(
-            row[0], row[1], row[2], ref, tb.form[g], tb.avoid[g], tb.attract[0],
-            (acc[u, 0], acc[u, 1], acc[u, 2]), tb.oc, tb.orad,
-        )  # fmt: skip
-        new = vehicle_step(row, ux, uy, uz, tb.veh[g])
-        if not store_row(XN, u, tb.cmap, new):
-            bad += 1
-        near[u] = math.sqrt(acc[u, 3])
-        clear[u] = clearance
-    return bad
-
-
-@scalar
+@stage
 def _gather(x0, act, group):
     """The live rows of x0 in ascending row order: X (m, k), their rows and groups."""
     m = act.size
@@ -99,10 +70,11 @@ def _gather(x0, act, group):
     return X, act.copy(), grp
 
 
-@scalar
+@stage
 def _scatter(x0, alive, X, ids, near_live, clear_live, tb):
     """The state (N, k) and diagnostics (N,) by row: live robots from X (rows ``ids``), lost
-    ones as they were, with their obstacle clearance (nearest inf)."""
+    ones as they were (diagnostics inf; :func:`lost_clearance` gives their obstacle
+    clearance, compiled only for a swarm that has lost robots and obstacles)."""
     big = x0.shape[0]
     x = x0.copy()
     near = np.full(big, math.inf)
@@ -113,12 +85,17 @@ def _scatter(x0, alive, X, ids, near_live, clear_live, tb):
             x[i, c] = X[u, c]
         near[i] = near_live[u]
         clear[i] = clear_live[u]
-    for i in range(big):
+    return x, near, clear
+
+
+@driver
+def lost_clearance(x0, alive, tb, clear):
+    """clear[i] ← the clearance (ft) of lost robot i to the nearest obstacle surface."""
+    for i in range(x0.shape[0]):
         if not alive[i]:
             row = load_row(x0, i, tb.cmap)
             clear[i] = av.obstacles_eq11(row[0], row[1], row[2], tb.oc, tb.orad,
                                          tb.avoid[0])[3]  # fmt: skip
-    return x, near, clear
 
 
 @inline
@@ -153,7 +130,7 @@ def kernel_serial(x0, alive, act, group, n, R, tb):
         if not neighbours(X, ids, grp, tb, ws):
             status = STATUS_BAD_POSITION
             break
-        bad = rows_part(0, m, X, ws, R, k, tb, XN, near, clear)
+        bad = lanes.rows_part(0, m, X, ws, reference_at(R, k), tb, XN, near, clear)
         X, XN = XN, X
         _commit(ws, ids, grp)
         done += 1
@@ -193,7 +170,7 @@ def evaluate(P, alive, group, R, tb, out, near_all, clear_all):
         rob[i, 0] = ws.acc[u, 0]
         rob[i, 1] = ws.acc[u, 1]
         rob[i, 2] = ws.acc[u, 2]
-        near_all[i] = math.sqrt(ws.acc[u, 3])
+        near_all[i] = fm.sqrt(ws.acc[u, 3])
     for i in range(n):
         g = group[i]
         pz = P[i, 2] if dim == 3 else 0.0
@@ -237,8 +214,8 @@ def build(X, ids, grp, tb, ws):
 @driver
 def dense_part(phase, t0, t1, nx, ny, nz, tb, ws):
     """Threaded driver, part 2 (dense layout): layers 2t + phase, t0 ≤ t < t1."""
-    cells.dense_layers(av.avoidance_pair_eq11, tb.avoid, phase, t0, t1, tb.dim == 3, nx, ny,
-                       nz, tb.rc * tb.rc, ws)  # fmt: skip
+    cells.dense_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
+                       tb.dim == 3, nx, ny, nz, tb.rc * tb.rc, ws)  # fmt: skip
 
 
 @driver
@@ -250,8 +227,16 @@ def hashed_part(c0, c1, mask, tb, ws):
 
 @driver
 def rows(lo, hi, X, ws, R, k, tb, XN, near, clear):
-    """Threaded driver, part 3: command and vehicle step of live robots lo … hi − 1."""
-    return rows_part(lo, hi, X, ws, R, k, tb, XN, near, clear)
+    """Threaded driver, part 3: command and vehicle step of the live robots lo … hi − 1 in
+    canonical order, under the reference of step k (:func:`.lanes.rows_part`).
+
+    Robot u reads its state X[order[u]] (internal order), its group ``ws.stab[u]`` and its
+    robot–robot sum ``ws.acc[u]``, and writes its new state XN[u] and its diagnostics near[u]
+    (ft to the nearest neighbour within the cut-off), clear[u] (ft to the nearest obstacle
+    surface): XN is in canonical order, the next step's internal order. Returns how many new
+    states are not finite.
+    """
+    return lanes.rows_part(lo, hi, X, ws, reference_at(R, k), tb, XN, near, clear)
 
 
 @driver

@@ -41,6 +41,20 @@ class Tables(NamedTuple):
     avoid_on: bool  # any group avoids: the cell list runs
     exact: bool  # all pairs (a group with tol = 0, the printed eq. (7), or "allpairs")
     rc: float  # the largest cut-off (ft): the cell size (inf when exact: one cell)
+    models: np.ndarray  # empty; its number of dimensions names the vehicle models (see below)
+
+
+#: ``Tables.models.ndim`` for a swarm of several vehicle models (else 1 + the one model's kind).
+MIXED_MODELS = 5
+
+
+def models_tag(kinds: set[int]) -> np.ndarray:
+    """An empty array whose number of dimensions names the swarm's vehicle models: 1 + kind
+    for a swarm of one model, :data:`MIXED_MODELS` for several. numba compiles the fused step
+    once per array type, so a swarm of trucks gets a step without the other models' code (a
+    shorter compilation; the same results)."""
+    ndim = 1 + next(iter(kinds)) if len(kinds) == 1 else MIXED_MODELS
+    return np.empty((0,) * ndim)
 
 
 def formation_and_vehicles(model: Any) -> tuple[np.recarray, np.recarray]:
@@ -126,8 +140,9 @@ def tables(model: Any, distances: np.ndarray, has_attract: bool) -> Tables:
     avoid, on, exact, rc = avoidance_table(model, distances)
     oc, orad = obstacles3(model)
     attract = table(ATTRACTION_DTYPE, [attraction_record(model.attraction, has_attract)])
+    models = models_tag({int(k) for k in veh["kind"]})
     return Tables(form, veh, avoid, attract, oc, orad, column_map(model.columns), model.dim,
-                  on, exact, rc)  # fmt: skip
+                  on, exact, rc, models)  # fmt: skip
 
 
 def sensing_record(model: Any, sp: Any) -> np.ndarray:

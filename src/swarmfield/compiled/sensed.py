@@ -28,6 +28,7 @@ import sys
 
 import numpy as np
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, inline, scalar
 from swarmfield.compiled.loop import _commit, _gather, _scatter
 from swarmfield.fields import avoidance as av
@@ -90,6 +91,12 @@ def nothing(dx, dy, dz, r2, id_a, id_b, P):
     return 0.0, 0.0, 0.0
 
 
+@scalar
+def nothing_lane(dx, dy, dz, r2, P):
+    """:func:`nothing` as the cell list's lane term."""
+    return 0.0, 0.0, 0.0, True
+
+
 @inline
 def own_reference(E, row, R, k, S, T):
     """The reference a follower acts on: its estimate of the centre, the heading ĥ, and the
@@ -97,11 +104,11 @@ def own_reference(E, row, R, k, S, T):
     believes the centre still; none then with ``attract = "moving"``) or the fixed point."""
     cx, cy, cz = E[row, 0], E[row, 1], E[row, 2]
     hx, hy = E[row, 6], E[row, 7]
-    heading = math.atan2(hy, hx)
+    heading = fm.atan2(hy, hx)
     tx, ty, tz, on = R[k, 6], R[k, 7], R[k, 8], R[k, 9]
     if S.path and T.on:
         wx, wy, wz = E[row, 3], E[row, 4], E[row, 5]
-        w = math.sqrt(wx * wx + wy * wy + wz * wz)
+        w = fm.sqrt(wx * wx + wy * wy + wz * wz)
         if w > 1e-6:
             f = S.lead / w
             tx, ty, tz, on = cx + f * wx, cy + f * wy, cz + f * wz, 1.0
@@ -176,9 +183,10 @@ def kernel_sensed(x0, alive, act, group, n, R, tb, sn, E0, H0, EH0, step0, leade
         cells.full_shell(_here.heard, ctx, dense, 0, m, three, nx, ny, nz, mask, rc * rc, ws, out)
         if tb.avoid_on:
             ok2, d2, mx, my, mz, mk = cells.build(X, dim, ids, grp, tb.rc, wt)
-            cells.sweep(_here.nothing, tb.avoid, d2, three, mx, my, mz, mk, tb.rc * tb.rc, wt)
+            cells.sweep(_here.nothing, _here.nothing_lane, tb.avoid, d2, three, mx, my, mz, mk,
+                        tb.rc * tb.rc, wt)  # fmt: skip
             for v in range(m):
-                near_row[wt.sid[v]] = math.sqrt(wt.acc[v, 3])
+                near_row[wt.sid[v]] = fm.sqrt(wt.acc[v, 3])
         shared = reference_at(R, k)
         bad = 0
         for u in range(m):

@@ -16,6 +16,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, record, scalar, table
 from swarmfield.fields.limiting import s_attract_eq12
 from swarmfield.fields.normal import as_rows, symmetric_gradient_eq8, unit3
@@ -72,7 +73,7 @@ def attraction_eq14(qx, qy, qz, T):
     d_attract is the unit vector toward the point ("unit") or eq. (13), f_N·(−2ωΔ)
     ("gradient"; with the printed, unsquared f_N of eq. (7) when ``T.literal``).
     """
-    rho = math.sqrt(qx * qx + qy * qy + qz * qz)
+    rho = fm.sqrt(qx * qx + qy * qy + qz * qz)
     if T.profile == SHAPE_UNIT:
         vx, vy, vz = unit3(-qx, -qy, -qz)
     else:

@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, inline, record, scalar, table
 from swarmfield.fields.limiting import s_avoid, s_avoid_eq9, s_avoid_ratio_eq9
 from swarmfield.fields.normal import as_rows, symmetric_gradient_eq8, symmetric_normal_eq7, unit3
@@ -146,7 +147,7 @@ def shape_g(rho, omega, shape):
     squares of eq. (7))."""
     if shape == SHAPE_UNIT:
         return 1.0
-    return 2.0 * omega * rho * math.exp(-omega * rho * rho)
+    return 2.0 * omega * rho * fm.exp(-omega * rho * rho)
 
 
 @scalar
@@ -179,13 +180,13 @@ def coincident_direction(i, j, dim):
     u = k * GOLDEN_TURN
     u = u - math.floor(u)
     theta = 2.0 * math.pi * u
-    c = math.cos(theta)
-    s = math.sin(theta)
+    c = fm.cos(theta)
+    s = fm.sin(theta)
     if dim == 3:
         v = k * SQRT2_FRAC
         v = v - math.floor(v)
         z = 1.0 - 2.0 * v
-        rxy = math.sqrt(max(0.0, 1.0 - z * z))
+        rxy = fm.sqrt(max(0.0, 1.0 - z * z))
         ex, ey, ez = rxy * c, rxy * s, z
     else:
         ex, ey, ez = c, s, 0.0
@@ -195,33 +196,50 @@ def coincident_direction(i, j, dim):
 
 
 @scalar
-def avoidance_pair_eq11(dx, dy, dz, r2, id_a, id_b, A):
-    """Eq. (11) for one pair: the term S_avoid(ρ)·d_avoid on robot a from robot b.
+def avoidance_lane_eq11(dx, dy, dz, r2, A):
+    """Eq. (11) for one pair where it needs no more than the offset: (tx, ty, tz, ok).
 
-    Δ = p_a − p_b, ρ² = r2 (ft²), ``A`` the record of a's avoidance class. Coincident robots
-    (ρ < COINCIDENT_RHO) have no direction: they get :func:`coincident_direction` with the
-    magnitude S(0)·g(0) (zero for "gradient": the printed "zero at contact"). The pair
-    evaluator of the cell list (:mod:`swarmfield.neighbors.cells`).
+    The term S_avoid(ρ)·d_avoid on robot a from robot b, Δ = p_a − p_b, ρ² = r2 (ft²), ``A``
+    the record of a's avoidance class; ``ok`` is False for coincident robots (ρ below
+    COINCIDENT_RHO, corrected form), whose direction :func:`avoidance_pair_eq11` draws from
+    the robots' rows. The cell list evaluates it over a buffer of pairs of one class in one
+    loop, which LLVM vectorises: the branches on the record are the same for every pair.
     """
-    rho = math.sqrt(r2)
+    rho = fm.sqrt(r2)
     if A.literal:
         w = s_avoid_eq9(rho, A.alpha, A.distance)
-        if w <= 0.0:  # far pairs: no force, even where the printed f_N overflows
-            return 0.0, 0.0, 0.0
         vx, vy, vz = avoidance_vector_eq10(dx, dy, dz, A)
-        return w * vx, w * vy, w * vz
-    if r2 < COINCIDENT_R2:
-        if A.s0g0 == 0.0:
-            return 0.0, 0.0, 0.0
-        ex, ey, ez = coincident_direction(id_a, id_b, A.dim)
-        k = A.sign * A.s0g0
-        return k * ex, k * ey, k * ez
+        far = w <= 0.0  # no force, even where the printed f_N overflows
+        wx = fm.select(far, 0.0, w * vx)
+        wy = fm.select(far, 0.0, w * vy)
+        wz = fm.select(far, 0.0, w * vz)
+        return wx, wy, wz, True
     num, den = s_avoid_ratio_eq9(rho, A.alpha, A.distance)  # S_avoid = num / den
     if A.profile == SHAPE_UNIT:  # sign·S·Δ/ρ: the unit vector away
         k = A.sign * num / (den * rho)
     else:  # sign·S·f_N·2ωΔ: eq. (10) with the squares of eq. (7)
         k = A.sign * num * (2.0 * A.omega * symmetric_normal_eq7(dx, dy, dz, A.omega, False)) / den
-    return k * dx, k * dy, k * dz
+    return k * dx, k * dy, k * dz, r2 >= COINCIDENT_R2
+
+
+@scalar
+def avoidance_pair_eq11(dx, dy, dz, r2, id_a, id_b, A):
+    """Eq. (11) for one pair: the term S_avoid(ρ)·d_avoid on robot a from robot b.
+
+    Δ = p_a − p_b, ρ² = r2 (ft²), ``A`` the record of a's avoidance class. Coincident robots
+    (ρ < COINCIDENT_RHO) have no direction: they get :func:`coincident_direction` with the
+    magnitude S(0)·g(0) (zero for "gradient": the printed "zero at contact"); every other
+    pair :func:`avoidance_lane_eq11`. The pair evaluator of the cell list
+    (:mod:`swarmfield.neighbors.cells`).
+    """
+    tx, ty, tz, ok = avoidance_lane_eq11(dx, dy, dz, r2, A)
+    if ok:
+        return tx, ty, tz
+    if A.s0g0 == 0.0:
+        return 0.0, 0.0, 0.0
+    ex, ey, ez = coincident_direction(id_a, id_b, A.dim)
+    k = A.sign * A.s0g0
+    return k * ex, k * ey, k * ez
 
 
 @scalar
@@ -231,7 +249,7 @@ def obstacle_eq11(qx, qy, qz, radius, A):
     Returns (vx, vy, vz, clearance): S_avoid(ρ_o; D_o)·d_avoid with ρ_o the clearance
     |Δ| − R ("surface") or the centre distance |Δ| ("center"), and the clearance |Δ| − R.
     """
-    dist = math.sqrt(qx * qx + qy * qy + qz * qz)
+    dist = fm.sqrt(qx * qx + qy * qy + qz * qz)
     gap = dist - radius
     if not A.enabled:
         return 0.0, 0.0, 0.0, gap
@@ -453,15 +471,15 @@ def _robot_sums(p, ids, table, tab, exact, rc, out, nearest):
         rc = math.inf
     ok, dense, nx, ny, nz, mask = cells.build(X, dim, ids, tab, rc, ws)
     if ok:
-        cells.sweep(_here.avoidance_pair_eq11, table, dense, dim == 3, nx, ny, nz, mask,
-                    rc * rc, ws)  # fmt: skip
+        cells.sweep(_here.avoidance_pair_eq11, _here.avoidance_lane_eq11, table, dense, dim == 3,
+                    nx, ny, nz, mask, rc * rc, ws)  # fmt: skip
     if not ok:
         return False
     for u in range(m):
         i = ws.sid[u]
         for k in range(dim):
             out[i, k] = ws.acc[u, k]
-        nearest[i] = math.sqrt(ws.acc[u, 3])
+        nearest[i] = fm.sqrt(ws.acc[u, 3])
     return True
 
 

@@ -18,8 +18,7 @@ centre is estimated); the last three columns of the table hold the centre's velo
 
 from __future__ import annotations
 
-import math
-
+from swarmfield import _math as fm
 from swarmfield._jit import inline, scalar
 from swarmfield.fields.attraction import attraction_eq14
 from swarmfield.fields.avoidance import obstacles_eq11
@@ -45,16 +44,12 @@ def reference_at(R, k):
 TERMS = ("out", "perp", "in", "plane", "robots", "obstacles", "attract")
 
 
-@inline
-def command_terms_eq15_16(px, py, pz, ref, F, A, T, robots, oc, orad):
-    """Every term of eq. (15)/(16) for the robot at p (ft), world coordinates.
-
-    ``ref`` is the reference the robot acts on (:func:`reference_at`), ``F``, ``A``, ``T`` the
-    robot's formation,
-    avoidance and attraction records, ``robots`` its robot–robot sum (3 floats), ``oc`` (M, 3)
-    and ``orad`` (M,) the obstacles (which repel only when ``A.enabled``).
-    Returns the seven 3-vectors of :data:`TERMS` and the clearance (ft) to the nearest
-    obstacle surface (inf without obstacles).
+@scalar
+def own_terms_eq15_16(px, py, pz, ref, F, T):
+    """The terms of eq. (15)/(16) that depend on the robot alone, at p (ft), world
+    coordinates: the formation's out, perp, in and plane terms (eq. 6) and the attraction
+    (eq. 14, zero without an attractive point), five 3-vectors. ``ref`` is the reference the
+    robot acts on (:func:`reference_at`), ``F`` and ``T`` its formation and attraction records.
     """
     cx, cy, cz, heading, ch, sh, tx, ty, tz, attract_on = ref
     qx = px - cx
@@ -64,13 +59,52 @@ def command_terms_eq15_16(px, py, pz, ref, F, A, T, robots, oc, orad):
     ax = px - tx
     ay = py - ty
     az = pz - tz
-    attract_rho = math.sqrt(ax * ax + ay * ay + az * az) if has_attract else 0.0
+    attract_rho = fm.sqrt(ax * ax + ay * ay + az * az) if has_attract else 0.0
     out, perp, inner, plane = formation_eq6(qx, qy, qz, ch, sh, heading != 0.0, F, attract_rho)
-    ox, oy, oz, clearance = obstacles_eq11(px, py, pz, oc, orad, A)
     if T.on and has_attract:
         attract = attraction_eq14(ax, ay, az, T)
     else:
         attract = (0.0, 0.0, 0.0)
+    return out, perp, inner, plane, attract
+
+
+@scalar
+def field_terms_eq15_16(px, py, pz, ref, F, T, robots):
+    """The first part of the sum of eq. (15)/(16), ((((out + perp) + in) + plane) + robots),
+    and the attraction term (two 3-vectors): everything but the obstacles, whose sum
+    :func:`command_sum_eq15_16` adds between them."""
+    out, perp, inner, plane, attract = own_terms_eq15_16(px, py, pz, ref, F, T)
+    part = (
+        (((out[0] + perp[0]) + inner[0]) + plane[0]) + robots[0],
+        (((out[1] + perp[1]) + inner[1]) + plane[1]) + robots[1],
+        (((out[2] + perp[2]) + inner[2]) + plane[2]) + robots[2],
+    )
+    return part, attract
+
+
+@scalar
+def command_sum_eq15_16(part, obstacles, attract):
+    """The command of eq. (15)/(16): (part + obstacles) + attract, for the parts of
+    :func:`field_terms_eq15_16` and the obstacles' sum."""
+    return (
+        (part[0] + obstacles[0]) + attract[0],
+        (part[1] + obstacles[1]) + attract[1],
+        (part[2] + obstacles[2]) + attract[2],
+    )
+
+
+@inline
+def command_terms_eq15_16(px, py, pz, ref, F, A, T, robots, oc, orad):
+    """Every term of eq. (15)/(16) for the robot at p (ft), world coordinates.
+
+    ``ref`` is the reference the robot acts on (:func:`reference_at`), ``F``, ``A``, ``T`` the
+    robot's formation, avoidance and attraction records, ``robots`` its robot–robot sum (3
+    floats), ``oc`` (M, 3) and ``orad`` (M,) the obstacles (which repel only when
+    ``A.enabled``). Returns the seven 3-vectors of :data:`TERMS` and the clearance (ft) to the
+    nearest obstacle surface (inf without obstacles).
+    """
+    out, perp, inner, plane, attract = own_terms_eq15_16(px, py, pz, ref, F, T)
+    ox, oy, oz, clearance = obstacles_eq11(px, py, pz, oc, orad, A)
     return out, perp, inner, plane, robots, (ox, oy, oz), attract, clearance
 
 
@@ -78,12 +112,11 @@ def command_terms_eq15_16(px, py, pz, ref, F, A, T, robots, oc, orad):
 def command_eq15_16(px, py, pz, ref, F, A, T, robots, oc, orad):
     """The summed command of eq. (15)/(16) for one robot: (ux, uy, uz, clearance).
 
-    The sum is formed as ((((out + perp) + in) + plane) + robots) + obstacles + attract.
+    The sum is formed as ((((out + perp) + in) + plane) + robots) + obstacles + attract
+    (:func:`field_terms_eq15_16`, :func:`command_sum_eq15_16`), the order in which the fused
+    step's lanes (:mod:`swarmfield.compiled.lanes`) form it too.
     """
-    out, perp, inner, plane, rob, obs, att, clearance = command_terms_eq15_16(
-        px, py, pz, ref, F, A, T, robots, oc, orad
-    )
-    ux = ((((out[0] + perp[0]) + inner[0]) + plane[0]) + rob[0]) + obs[0] + att[0]
-    uy = ((((out[1] + perp[1]) + inner[1]) + plane[1]) + rob[1]) + obs[1] + att[1]
-    uz = ((((out[2] + perp[2]) + inner[2]) + plane[2]) + rob[2]) + obs[2] + att[2]
+    part, attract = field_terms_eq15_16(px, py, pz, ref, F, T, robots)
+    ox, oy, oz, clearance = obstacles_eq11(px, py, pz, oc, orad, A)
+    ux, uy, uz = command_sum_eq15_16(part, (ox, oy, oz), attract)
     return ux, uy, uz, clearance

@@ -35,10 +35,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, record, scalar, table
 from swarmfield.fields.limiting import (
     n_perp_eq4,
-    s_attract_eq12,
     s_in,
     s_in_eq5,
     s_out,
@@ -263,15 +263,19 @@ def formation_radius_r(a, b, h, F):
     """The radius (ft) on which the limiting functions act, from local (a, b, h).
 
     Ring: the in-plane radius; shell: the ellipsoidal one. "elliptical":
-    sqrt(Σ (w_k / min w)·Δ_k²), so the band is an f-contour; "euclidean": |Δ|.
+    sqrt(Σ (w_k / min w)·Δ_k²), so the band is an f-contour; "euclidean": |Δ|. (One square
+    root of the selected sum: no branch.)
     """
-    if F.geometry == SHAPE_SHELL:
-        if F.radius == RADIUS_EUCLIDEAN:
-            return math.sqrt(a * a + b * b + h * h)
-        return math.sqrt(a * a * F.ex + b * b * F.ey + h * h * F.ez)
-    if F.radius == RADIUS_EUCLIDEAN:
-        return math.sqrt(a * a + b * b)
-    return math.sqrt(a * a * F.ex + b * b * F.ey)
+    shell = F.geometry == SHAPE_SHELL
+    euclid = F.radius == RADIUS_EUCLIDEAN
+    plain = a * a + b * b
+    scaled = a * a * F.ex + b * b * F.ey
+    s = fm.select(
+        shell,
+        fm.select(euclid, plain + h * h, scaled + h * h * F.ez),
+        fm.select(euclid, plain, scaled),
+    )
+    return fm.sqrt(s)
 
 
 @scalar
@@ -291,10 +295,14 @@ def formation_eq6(qx, qy, qz, ch, sh, turned, F, attract_rho):
     if F.limiting:
         so = s_out_eq3(r, F.alpha_out)
         ox, oy, oz = -so * dx, -so * dy, -so * dz
-        if F.inner == INNER_S_ATTRACT:
-            si = s_attract_eq12(attract_rho, F.alpha_attract)
-        else:
-            si = s_in_eq5(r, F.alpha_in, F.d_c)
+        # S_attract(ρ) of eq. (12) is eq. (5) with d_c = 0: S_in(ρ; α_attract, 0), the same
+        # bits; one sigmoid of the selected arguments (no branch)
+        attract = F.inner == INNER_S_ATTRACT
+        si = s_in_eq5(
+            fm.select(attract, attract_rho, r),
+            fm.select(attract, F.alpha_attract, F.alpha_in),
+            fm.select(attract, 0.0, F.d_c),
+        )
         ix, iy, iz = si * dx, si * dy, si * dz
     else:
         ox, oy, oz = 0.0, 0.0, 0.0

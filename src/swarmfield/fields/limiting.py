@@ -10,11 +10,10 @@ Notation: σ(z) = 1 / (1 + e^(−z)), evaluated without overflow for any finite 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, scalar
 
 FloatArray = NDArray[np.float64]
@@ -27,7 +26,7 @@ EXP_CLIP = 700.0
 def sigmoid_ratio(z):
     """σ(z) as a ratio (numerator, denominator), without overflow: e = e^(−|z|) ≤ 1, and
     σ(z) = 1/(1 + e) for z ≥ 0, e/(1 + e) for z < 0 (so a caller can fold a division in)."""
-    e = math.exp(-abs(z))
+    e = fm.exp(-abs(z))
     return (1.0 if z >= 0.0 else e), 1.0 + e
 
 
@@ -54,12 +53,12 @@ def n_perp_eq4(r, alpha_perp, d_c, literal):
 
     Corrected (``literal`` 0): N⊥ = exp(−α⊥ (r − d_c)²), 1 at d_c and vanishing on both sides
     as the text describes. Printed (``literal`` 1): exp(−α⊥ (r − d_c)), which grows toward the
-    centre (its exponent clipped at :data:`EXP_CLIP`).
+    centre (its exponent clipped at :data:`EXP_CLIP`). One exponential, of the selected
+    exponent (no branch: the fused step evaluates it in vectorised loops).
     """
     x = r - d_c
-    if literal:
-        return math.exp(min(-alpha_perp * x, EXP_CLIP))
-    return math.exp(-alpha_perp * x * x)
+    printed = min(-alpha_perp * x, EXP_CLIP)
+    return fm.exp(fm.select(literal, printed, -alpha_perp * x * x))
 
 
 @scalar

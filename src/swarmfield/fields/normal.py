@@ -11,12 +11,12 @@ The gradient ``d`` of eq. (2) is +∇f: it points *toward* the centre (Fig. 1a).
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, scalar
 from swarmfield.fields.limiting import EXP_CLIP
 
@@ -34,7 +34,7 @@ TINY = 1e-300
 @scalar
 def normal_eq1(qx, qy, qz, wx, wy, wz):
     """Eq. (1): f = exp(−α Δx² − β Δy² − γ Δz²) (γ Δz² = 0 in 2D: the bivariate normal)."""
-    return math.exp(-(qx * qx * wx + qy * qy * wy + qz * qz * wz))
+    return fm.exp(-(qx * qx * wx + qy * qy * wy + qz * qz * wz))
 
 
 @scalar
@@ -49,11 +49,12 @@ def symmetric_normal_eq7(qx, qy, qz, omega, literal):
     """Eq. (7): f_N = exp(−ω |Δ|²), the symmetric normal around an obstacle, robot or point.
 
     ``literal`` gives the printed exp(−ω (Δx + Δy + Δz)) (squares missing; not a normal
-    function), its exponent clipped at :data:`EXP_CLIP`.
+    function), its exponent clipped at :data:`EXP_CLIP`. One exponential, of the selected
+    exponent (no branch: the cell list evaluates it in vectorised loops).
     """
-    if literal:
-        return math.exp(min(-omega * (qx + qy + qz), EXP_CLIP))
-    return math.exp(-omega * (qx * qx + qy * qy + qz * qz))
+    printed = min(-omega * (qx + qy + qz), EXP_CLIP)
+    squared = -omega * (qx * qx + qy * qy + qz * qz)
+    return fm.exp(fm.select(literal, printed, squared))
 
 
 @scalar
@@ -66,7 +67,7 @@ def symmetric_gradient_eq8(qx, qy, qz, omega, literal):
 @scalar
 def unit3(vx, vy, vz):
     """v / |v|; the zero vector stays zero."""
-    n = math.sqrt(vx * vx + vy * vy + vz * vz)
+    n = fm.sqrt(vx * vx + vy * vy + vz * vz)
     k = 1.0 if n > 0.0 else 0.0
     d = max(n, TINY)
     return vx / d * k, vy / d * k, vz / d * k
@@ -86,14 +87,20 @@ def direction_eq2(qx, qy, qz, wx, wy, wz, mode, scale_length):
       for an ellipse it brings each robot to the band at its own bearing.
 
     At the centre itself every mode gives the zero vector.
+
+    Without branches (one unit vector and one gradient, of the mode's inputs, then one of
+    them selected): the fused step evaluates it in vectorised loops over robots.
     """
-    if mode == GRAD_UNIT:
-        return unit3(-wx * qx, -wy * qy, -wz * qz)
-    if mode == GRAD_RADIAL:
-        return unit3(-qx, -qy, -qz)
-    if mode == GRAD_SCALED:
-        return gradient_eq2(qx / scale_length, qy / scale_length, qz / scale_length, wx, wy, wz)
-    return gradient_eq2(qx, qy, qz, wx, wy, wz)
+    radial = mode == GRAD_RADIAL
+    ux, uy, uz = unit3(
+        fm.select(radial, -qx, -wx * qx),
+        fm.select(radial, -qy, -wy * qy),
+        fm.select(radial, -qz, -wz * qz),
+    )
+    length = fm.select(mode == GRAD_SCALED, scale_length, 1.0)  # raw: Δ/1 = Δ exactly
+    gx, gy, gz = gradient_eq2(qx / length, qy / length, qz / length, wx, wy, wz)
+    unit = radial | (mode == GRAD_UNIT)
+    return fm.select(unit, ux, gx), fm.select(unit, uy, gy), fm.select(unit, uz, gz)
 
 
 @scalar

@@ -5,8 +5,12 @@ word), a compiled function ``term(dx, dy, dz, r2, id_a, id_b, P) -> (tx, ty, tz)
 term on robot a from robot b at offset Δ = p_a − p_b with ρ² = r2, and ``P``, the parameter
 record of a's class (``table[class]``, with at least ``rc2``, the squared cut-off, and
 ``antisym``, nonzero when the term on b is exactly minus the term on a, for b of the same
-``cls``). The evaluator of the
-avoidance field, eq. (9)–(11), is :func:`swarmfield.fields.avoidance.avoidance_pair_eq11`.
+``cls``), and its *lane* form ``lane(dx, dy, dz, r2, P) -> (tx, ty, tz, ok)``, the same term
+where it needs no robot rows (``ok`` False where it does: ``term`` is then called), written
+without branches on the pair so that a loop over a buffer of pairs vectorises. The
+evaluators of the avoidance field, eq. (9)–(11), are
+:func:`swarmfield.fields.avoidance.avoidance_pair_eq11` and
+:func:`~swarmfield.fields.avoidance.avoidance_lane_eq11`.
 
 1. :func:`build`: bin the live robots into cubic cells of side h ≥ max r_c over their bounding
    box (h = r_c·(1 + μ), μ = 16ε·(extent/r_c + 1), so that rounding of the cell coordinates
@@ -17,9 +21,10 @@ avoidance field, eq. (9)–(11), is :func:`swarmfield.fields.avoidance.avoidance
 2. :func:`dense_layers`: each pair once over the half shell (rest of the own cell, the cell to
    the right, the three cells of the next row and, in 3D, the nine of the next plane); for two
    robots of the same antisymmetric class (``cls``, equal records: groups may share one) the
-   term is added to one and subtracted from the other, else each gets its own. A layer (row
-   in 2D, plane in 3D) writes only to itself and the next one, so the even layers may run on
-   threads, then the odd ones.
+   term is added to one and subtracted from the other, else each gets its own. The pairs are
+   screened into a buffer, their lane terms computed in one vectorised loop, then added in
+   the order they were found (:func:`_flush`). A layer (row in 2D, plane in 3D) writes only
+   to itself and the next one, so the even layers may run on threads, then the odd ones.
    :func:`hashed_chunks`: each robot sums its own 3^d buckets (each pair twice), any robots on
    any thread. An infinite cut-off puts every robot in one cell: every pair is visited (exact
    sums, and terms that are not radial).
@@ -35,11 +40,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from swarmfield._jit import inline, scalar
+from swarmfield._jit import inline, scalar, stage
+from swarmfield._scratch import floats, ints
 
 CMAX = 1 << 40  # cell coordinates are clamped here (clamping keeps neighbours neighbours)
 CHUNK = 256  # robots per work item (hashed layout)
 BUFFER = 128  # candidates screened per batch
+PAIRS = 512  # pairs buffered between flushes (dense layout): at least 2·BUFFER
+PAIRS4 = 4 * PAIRS
 MAX_COORD = 1e150  # ft; larger coordinates would overflow ρ²
 _EPS = float(np.finfo(np.float64).eps)
 #: Columns of the accumulator: the sum (x, y, z) and the least ρ² within the cut-off.
@@ -88,7 +96,7 @@ def _cell(q):
     return CMAX if q >= CMAX else np.int64(math.floor(q))
 
 
-@scalar
+@stage
 def build(X, dim, ids, tab, rc, ws):
     """Bin the live robots into cells and sort them into the canonical order (bucket, row).
 
@@ -186,6 +194,13 @@ def build(X, dim, ids, tab, rc, ws):
     return ok, dense, nx, ny, nz, mask
 
 
+@stage
+def _pair_term(term, dx, dy, dz, r2, id_a, id_b, P):
+    """``term`` of one pair, as a call: for the sweep's rare paths (coincident robots, pairs
+    of two classes), which would otherwise repeat the whole term at each place they occur."""
+    return term(dx, dy, dz, r2, id_a, id_b, P)
+
+
 @inline
 def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
     """The pair (a, s) of robots with different parameter records: each gets its own term
@@ -198,9 +213,9 @@ def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
     tz = 0.0
     mine = r2 <= pa.rc2
     if mine:
-        tx, ty, tz = term(dx, dy, dz, r2, sid[a], sid[s], pa)
+        tx, ty, tz = _pair_term(term, dx, dy, dz, r2, sid[a], sid[s], pa)
     if r2 <= pb.rc2:
-        ux, uy, uz = term(-dx, -dy, -dz, r2, sid[s], sid[a], pb)
+        ux, uy, uz = _pair_term(term, -dx, -dy, -dz, r2, sid[s], sid[a], pb)
         acc[s, 0] += ux
         acc[s, 1] += uy
         acc[s, 2] += uz
@@ -208,14 +223,113 @@ def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
     return tx, ty, tz, mine
 
 
-@scalar
-def dense_layer(term, table, w, three, nx, ny, nz, rc2, ws):
-    """All pairs of the dense layout whose first robot lies in layer w (row, or plane in 3D)."""
+@inline
+def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq):
+    """The lane terms (tx, ty, tz, ok) of the n pairs (pa_[q], ps_[q]) of one class (record
+    P), ρ² in pr2, into the rows of tq (PAIRS each). Its own compiled unit, whose loop stores
+    only into its own stack array, which LLVM knows overlaps nothing: the loop vectorises
+    (gathering the offsets), and P's fields stay put (its branches are taken once)."""
+    t = floats(PAIRS4)
+    for q in range(n):
+        a = pa_[q]
+        s = ps_[q]
+        tx, ty, tz, ok = lane(sp[a, 0] - sp[s, 0], sp[a, 1] - sp[s, 1], sp[a, 2] - sp[s, 2],
+                              pr2[q], P)  # fmt: skip
+        t[q] = tx
+        t[PAIRS + q] = ty
+        t[2 * PAIRS + q] = tz
+        t[3 * PAIRS + q] = 1.0 if ok else 0.0
+    for q in range(n):
+        tq[q] = t[q]
+        tq[PAIRS + q] = t[PAIRS + q]
+        tq[2 * PAIRS + q] = t[2 * PAIRS + q]
+        tq[3 * PAIRS + q] = t[3 * PAIRS + q]
+
+
+@stage
+def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc):
+    """The n buffered pairs (first robot pa_, second ps_, ρ² pr2, in the order they were
+    found) into the accumulator. Their first robots share one class, of record P.
+
+    First the lane terms of all n pairs (:func:`_lane_terms`, vectorised); then, in buffer
+    order, each pair as a pair-by-pair sweep adds it: for two robots of P's antisymmetric
+    class within the cut-off the term to the first (summed in a local, as one robot's pairs
+    are contiguous) and minus it to the second (``term`` itself where the lane term cannot
+    give it), else each its own (:func:`_other`). A call of its own (once per buffer): the
+    layer flushes from two places. (The arrays come one by one: unpacked from the workspace
+    here, their reference counts would be updated in the loops.)
+    """
+    _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq)
+    ca = P.cls if P.antisym != 0 else -1  # -1: never one term for both
+    a = -1
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ba = math.inf
+    for q in range(n):
+        if pa_[q] != a:
+            if a >= 0:
+                acc[a, 0] += ax
+                acc[a, 1] += ay
+                acc[a, 2] += az
+                acc[a, 3] = min(acc[a, 3], ba)
+            a = pa_[q]
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            ba = math.inf
+        s = ps_[q]
+        r2 = pr2[q]
+        if table[stab[s]].cls == ca:  # one class: one term, +a and −s
+            if r2 <= P.rc2:
+                if tq[3 * PAIRS + q] != 0.0:
+                    tx = tq[q]
+                    ty = tq[PAIRS + q]
+                    tz = tq[2 * PAIRS + q]
+                else:
+                    tx, ty, tz = _pair_term(term, sp[a, 0] - sp[s, 0], sp[a, 1] - sp[s, 1],
+                                            sp[a, 2] - sp[s, 2], r2, sid[a], sid[s], P)  # fmt: skip
+                ax += tx
+                ay += ty
+                az += tz
+                acc[s, 0] -= tx
+                acc[s, 1] -= ty
+                acc[s, 2] -= tz
+                ba = min(ba, r2)
+                acc[s, 3] = min(acc[s, 3], r2)
+        else:
+            tx, ty, tz, mine = _other(term, table, P, table[stab[s]], a, s, r2, sp, sid, acc)
+            if mine:
+                ax += tx
+                ay += ty
+                az += tz
+                ba = min(ba, r2)
+    if a >= 0:
+        acc[a, 0] += ax
+        acc[a, 1] += ay
+        acc[a, 2] += az
+        acc[a, 3] = min(acc[a, 3], ba)
+
+
+@stage
+def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
+    """All pairs of the dense layout whose first robot lies in layer w (row, or plane in 3D).
+
+    Each robot's half shell is screened without branches into a buffer of PAIRS pairs (first
+    robot, second robot, ρ²), which :func:`_flush` empties when it may not hold the next
+    screen, before the first screen of a robot of another class, and at the end of the layer:
+    the pairs are summed in the order they were found, whatever the flushes.
+    """
     _, _, _, sp, sid, stab, starts, acc = ws
-    cand = np.empty(BUFFER, dtype=np.int64)
-    cand_r2 = np.empty(BUFFER)
-    r_lo = np.empty(6, dtype=np.int64)
-    r_hi = np.empty(6, dtype=np.int64)
+    pa_ = ints(PAIRS)
+    ps_ = ints(PAIRS)
+    pr2 = floats(PAIRS)
+    tq = floats(PAIRS4)  # rows tx, ty, tz, ok
+    r_lo = ints(6)
+    r_hi = ints(6)
+    n = 0
+    P = table[0]
+    cls = -1
     if three:
         c0 = w * nx * ny
         c1 = c0 + nx * ny
@@ -247,81 +361,55 @@ def dense_layer(term, table, w, three, nx, ny, nz, rc2, ws):
                 r_hi[nr] = starts[row + xb]
                 nr += 1
         for a in range(a0, a1):
+            pa = table[stab[a]]
             r_lo[0] = a + 1
             r_hi[0] = hi0
             xi = sp[a, 0]
             yi = sp[a, 1]
             zi = sp[a, 2]
-            ax = 0.0
-            ay = 0.0
-            az = 0.0
-            ba = acc[a, 3]
-            pa = table[stab[a]]
-            ca = pa.cls if pa.antisym != 0 else -1  # -1: never one term for both
             for r in range(nr):
                 s0 = r_lo[r]
                 while s0 < r_hi[r]:
                     s1 = min(r_hi[r], s0 + BUFFER)
-                    cnt = 0
+                    if n and (n + BUFFER > PAIRS or pa.cls != cls):
+                        m = np.int64(n)  # (a literal 0 would type a second _flush)
+                        _flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc)
+                        n = 0
+                    P = pa
+                    cls = pa.cls
                     if three:
                         for s in range(s0, s1):  # branch-free screening
                             dx = xi - sp[s, 0]
                             dy = yi - sp[s, 1]
                             dz = zi - sp[s, 2]
                             r2 = dx * dx + dy * dy + dz * dz
-                            cand[cnt] = s
-                            cand_r2[cnt] = r2
-                            cnt += r2 <= rc2
+                            pa_[n] = a
+                            ps_[n] = s
+                            pr2[n] = r2
+                            n += r2 <= rc2
                     else:
                         for s in range(s0, s1):
                             dx = xi - sp[s, 0]
                             dy = yi - sp[s, 1]
                             r2 = dx * dx + dy * dy
-                            cand[cnt] = s
-                            cand_r2[cnt] = r2
-                            cnt += r2 <= rc2
-                    for q in range(cnt):
-                        s = cand[q]
-                        r2 = cand_r2[q]
-                        if table[stab[s]].cls == ca:  # one class: one term, +a and −s
-                            if r2 <= pa.rc2:
-                                tx, ty, tz = term(
-                                    xi - sp[s, 0], yi - sp[s, 1], zi - sp[s, 2], r2, sid[a],
-                                    sid[s], pa,
-                                )  # fmt: skip
-                                ax += tx
-                                ay += ty
-                                az += tz
-                                acc[s, 0] -= tx
-                                acc[s, 1] -= ty
-                                acc[s, 2] -= tz
-                                ba = min(ba, r2)
-                                acc[s, 3] = min(acc[s, 3], r2)
-                        else:
-                            tx, ty, tz, mine = _other(
-                                term, table, pa, table[stab[s]], a, s, r2, sp, sid, acc
-                            )
-                            if mine:
-                                ax += tx
-                                ay += ty
-                                az += tz
-                                ba = min(ba, r2)
+                            pa_[n] = a
+                            ps_[n] = s
+                            pr2[n] = r2
+                            n += r2 <= rc2
                     s0 = s1
-            acc[a, 0] += ax
-            acc[a, 1] += ay
-            acc[a, 2] += az
-            acc[a, 3] = ba
+    if n:
+        _flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc)
 
 
 @inline
-def dense_layers(term, table, phase, t0, t1, three, nx, ny, nz, rc2, ws):
+def dense_layers(term, lane, table, phase, t0, t1, three, nx, ny, nz, rc2, ws):
     """Layers 2t + phase, t0 ≤ t < t1, of the dense layout (one work item); items of one
     phase write disjoint rows, so they may run on threads in any order."""
     for t in range(t0, t1):
-        dense_layer(term, table, 2 * t + phase, three, nx, ny, nz, rc2, ws)
+        dense_layer(term, lane, table, 2 * t + phase, three, nx, ny, nz, rc2, ws)
 
 
-@scalar
+@stage
 def hashed_chunks(term, table, c0, c1, three, mask, rc2, ws):
     """Chunks c0 ≤ c < c1 of CHUNK sorted robots of the hashed layout, each robot summed over
     the buckets of its 3^d neighbour cells (one work item; any split, any thread)."""
@@ -387,7 +475,7 @@ def hashed_chunks(term, table, c0, c1, three, mask, rc2, ws):
     return 0
 
 
-@scalar
+@stage
 def full_shell(visit, ctx, dense, t0, t1, three, nx, ny, nz, mask, rc2, ws, out):
     """For each robot t0 ≤ t < t1 (canonical order), the sum over its neighbours s ≠ t with
     ρ² ≤ rc2 of ``visit(t, s, r2, ws, ctx)``, a tuple of out.shape[1] floats, into out[t].
@@ -447,7 +535,7 @@ def full_shell(visit, ctx, dense, t0, t1, three, nx, ny, nz, mask, rc2, ws, out)
     return 0
 
 
-@scalar
+@stage
 def load_unsorted(X, dim, ids, tab, ws):
     """Copy the robots in the caller's order (order = identity) and clear the accumulator, for
     a step without pairs. Returns ok (positions finite and within MAX_COORD)."""
@@ -471,27 +559,27 @@ def load_unsorted(X, dim, ids, tab, ws):
 
 
 @inline
-def sweep(term, table, dense, three, nx, ny, nz, mask, rc2, ws):
+def sweep(term, lane, table, dense, three, nx, ny, nz, mask, rc2, ws):
     """Every pair term into the accumulator on one thread (after :func:`build`): dense phase 0
     then phase 1, as the threaded drivers run them, or all hashed chunks."""
     m = ws.sp.shape[0]
     if dense:
         layers = nz if three else ny
         for phase in range(2):
-            dense_layers(term, table, phase, 0, (layers - phase + 1) // 2, three, nx, ny, nz,
-                         rc2, ws)  # fmt: skip
+            dense_layers(term, lane, table, phase, 0, (layers - phase + 1) // 2, three, nx, ny,
+                         nz, rc2, ws)  # fmt: skip
     else:
         hashed_chunks(term, table, 0, (m + CHUNK - 1) // CHUNK, three, mask, rc2, ws)
     return 0
 
 
-@scalar
+@inline
 def layer_tasks(layers, phase):
     """Number of layers of parity ``phase`` (the work of one dense phase)."""
     return (layers - phase + 1) // 2
 
 
-@scalar
+@inline
 def chunk_tasks(m):
     """Number of CHUNK-robot chunks (hashed layout)."""
     return (m + CHUNK - 1) // CHUNK

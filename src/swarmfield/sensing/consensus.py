@@ -24,8 +24,7 @@ the number of messages heard, so dt·γ < 1 keeps the update stable for any neig
 
 from __future__ import annotations
 
-import math
-
+from swarmfield import _math as fm
 from swarmfield._jit import scalar
 
 
@@ -44,7 +43,7 @@ def consensus_step(c, w, h, sum_c, sum_w, sum_h, count, dt, gain_c, gain_w, gain
         wz = w[2] + dt * gain_w * sum_w[2] * k
         hx = h[0] + dt * gain_h * sum_h[0] * k
         hy = h[1] + dt * gain_h * sum_h[1] * k
-        n = math.sqrt(hx * hx + hy * hy)
+        n = fm.sqrt(hx * hx + hy * hy)
         if n > 0.0:
             hx, hy = hx / n, hy / n
         else:

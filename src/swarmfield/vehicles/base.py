@@ -23,6 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, inline, record, scalar, table
 
 FloatArray = NDArray[np.float64]
@@ -176,25 +177,38 @@ PI = math.pi
 TWO_PI = 2.0 * math.pi
 
 
+#: TWO_PI = TWO_PI_HI + TWO_PI_LO exactly, TWO_PI_HI of 33 significant bits: k·TWO_PI_HI is
+#: exact for |k| < 2^20 turns.
+TWO_PI_HI = 6.2831853069365025
+TWO_PI_LO = 2.430837753308879e-10
+
+
 @scalar
 def wrap(a):
     """The angle ``a`` (rad) wrapped to (−π, π]: mod(a + π, 2π) − π, as numpy's mod.
 
     For a + π in (−2π, 4π) the remainder is formed without fmod, bit for bit as numpy forms
     it (fmod is exact there: t, t − 2π by Sterbenz's lemma, or t + 2π rounded as numpy adds
-    2π to a negative remainder); elsewhere Python's float %, which is numpy's mod.
+    2π to a negative remainder); elsewhere by turns k = ⌊t/2π⌋ taken off with 2π in two parts
+    (exact to rounding for |a| < 2^20·2π; a NaN or infinite angle gives NaN). Without
+    branches: every form is computed and one selected, so loops over robots vectorise.
     """
     t = a + PI
-    if 0.0 <= t < TWO_PI:
-        m = t
-    elif TWO_PI <= t < 2.0 * TWO_PI:
-        m = t - TWO_PI
-    elif -TWO_PI < t < 0.0:
-        m = t + TWO_PI
-    else:
-        m = t % TWO_PI
+    k = np.floor(t * (1.0 / TWO_PI))
+    far = (t - k * TWO_PI_HI) - k * TWO_PI_LO
+    far = fm.select(far < 0.0, far + TWO_PI, far)
+    far = fm.select(far >= TWO_PI, far - TWO_PI, far)
+    m = fm.select(
+        (0.0 <= t) & (t < TWO_PI),
+        t,
+        fm.select(
+            (TWO_PI <= t) & (t < 2.0 * TWO_PI),
+            t - TWO_PI,
+            fm.select((-TWO_PI < t) & (t < 0.0), t + TWO_PI, far),
+        ),
+    )
     w = m - PI
-    return PI if w == -PI else w
+    return fm.select(w == -PI, PI, w)
 
 
 @driver

@@ -8,12 +8,12 @@ plots show). In 3D it moves along the 3D field vector.
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
@@ -38,8 +38,8 @@ def point_step_row(row, cx, cy, cz, V):
     dt = V.dt
     vx, vy, vz, has = velocity_setpoint_eq24(cx, cy, cz, V.kappa, V.max_speed)
     if has and (vx != 0.0 or vy != 0.0):
-        psi = math.atan2(vy, vx)
-    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        psi = fm.atan2(vy, vx)
+    speed = fm.sqrt(vx * vx + vy * vy + vz * vz)
     return (
         x + dt * vx, y + dt * vy, z + dt * vz, wrap(psi), speed,
         0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,

@@ -14,7 +14,6 @@ N·m·s, rad/(V·s), kg·m²) and its torque is converted to lb·ft, as in the p
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
@@ -22,6 +21,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import expm
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
@@ -126,8 +126,8 @@ def truck_step_row(row, cx, cy, cz, V):
     z1 = cur * p[4] + w * p[5] + v * p[6] + v_sp * g[1]
     z2 = cur * p[8] + w * p[9] + v * p[10] + v_sp * g[2]
     s = cur * p[12] + w * p[13] + v * p[14] + v_sp * g[3]
-    dpsi = s * math.sin(alpha) / V.wheelbase
-    dx, dy = arc_eq21_23(psi, s * math.cos(alpha), dpsi)
+    dpsi = s * fm.sin(alpha) / V.wheelbase
+    dx, dy = arc_eq21_23(psi, s * fm.cos(alpha), dpsi)
     return (
         x + dx, y + dy, 0.0, wrap(psi + dpsi), z2, 0.0, z0, z1, alpha,
         0.0, 0.0, 0.0,

@@ -8,11 +8,11 @@ equations for one robot; the array functions below are drivers over them.
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import numpy as np
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import PI, FloatArray, wrap
 
@@ -56,17 +56,18 @@ def command_norm(cx, cy, cz, cap):
     """min(|c|, cap) without overflow for any finite command c.
 
     With the components clipped to ±cap first (which changes the norm only where it already
-    exceeds cap), cap ≤ 1e150 keeps the plain sqrt(x² + y² + z²) from overflowing.
+    exceeds cap), cap ≤ 1e150 keeps the plain sqrt(x² + y² + z²) from overflowing; a larger
+    cap scales by the largest component first. Both are computed and one selected (no
+    branch: the fused step evaluates it in vectorised loops over robots).
     """
     x = clip(cx, -cap, cap)
     y = clip(cy, -cap, cap)
     z = clip(cz, -cap, cap)
-    if cap <= 1e150:
-        n = math.sqrt(x * x + y * y + z * z)
-    else:
-        m = max(abs(x), abs(y), abs(z))
-        n = 0.0 if m == 0.0 else m * math.sqrt((x / m) ** 2 + (y / m) ** 2 + (z / m) ** 2)
-    return min(n, cap)
+    plain = fm.sqrt(x * x + y * y + z * z)
+    m = max(abs(x), abs(y), abs(z))
+    d = fm.select(m == 0.0, 1.0, m)
+    scaled = fm.select(m == 0.0, 0.0, m * fm.sqrt((x / d) ** 2 + (y / d) ** 2 + (z / d) ** 2))
+    return min(fm.select(cap <= 1e150, plain, scaled), cap)
 
 
 @scalar
@@ -89,13 +90,12 @@ def heading_setpoint_eq25(cx, cy, psi, has, literal):
 
     Four-quadrant (atan2) by default; ``literal`` gives the printed tan⁻¹ in (−π/2, π/2],
     which for v_x < 0 points opposite to the field (folded from atan2, without dividing).
+    (Selects, not branches: the fused step evaluates it in vectorised loops over robots.)
     """
-    if not has:
-        return psi
-    p = math.atan2(cy, cx)
-    if literal and cx < 0.0:
-        p = p - PI if p > 0.0 else p + PI
-    return p
+    p = fm.atan2(cy, cx)
+    folded = fm.select(p > 0.0, p - PI, p + PI)
+    p = fm.select((literal != 0) & (cx < 0.0), folded, p)
+    return fm.select(has, p, psi)
 
 
 @scalar
@@ -106,15 +106,20 @@ def heading_error_eq27(psi_sp, psi):
 
 @scalar
 def unit_command(cx, cy, cz):
-    """The command's unit vector (0 without a direction), scaled first so it cannot overflow."""
-    if not has_direction(cx, cy, cz):
-        return 0.0, 0.0, 0.0, False
-    m = max(abs(cx), abs(cy), abs(cz))
+    """The command's unit vector (0 without a direction), scaled first so it cannot overflow.
+    (Selects, not branches: the fused step evaluates it in vectorised loops over robots.)"""
+    has = has_direction(cx, cy, cz)
+    m = fm.select(has, max(abs(cx), abs(cy), abs(cz)), 1.0)
     sx = cx / m
     sy = cy / m
     sz = cz / m
-    n = math.sqrt(sx * sx + sy * sy + sz * sz)
-    return sx / n, sy / n, sz / n, True
+    n = fm.select(has, fm.sqrt(sx * sx + sy * sy + sz * sz), 1.0)
+    return (
+        fm.select(has, sx / n, 0.0),
+        fm.select(has, sy / n, 0.0),
+        fm.select(has, sz / n, 0.0),
+        has,
+    )
 
 
 @scalar
@@ -122,10 +127,13 @@ def velocity_setpoint_eq24(cx, cy, cz, kappa, max_speed):
     """The velocity set point (ft/s) of a holonomic vehicle: eq. (24)'s speed along the
     command's direction, or κ·c where the command has no direction. Returns (vx, vy, vz, has)."""
     ux, uy, uz, has = unit_command(cx, cy, cz)
-    if has:
-        v_sp = speed_setpoint_eq24(cx, cy, cz, kappa, max_speed)
-        return v_sp * ux, v_sp * uy, v_sp * uz, True
-    return kappa * cx, kappa * cy, kappa * cz, False
+    v_sp = speed_setpoint_eq24(cx, cy, cz, kappa, max_speed)
+    return (
+        fm.select(has, v_sp * ux, kappa * cx),
+        fm.select(has, v_sp * uy, kappa * cy),
+        fm.select(has, v_sp * uz, kappa * cz),
+        has,
+    )
 
 
 # -- array drivers -------------------------------------------------------------------------------

@@ -14,12 +14,12 @@ State columns: x, y[, z] (ft), heading (rad), speed (ft/s), vx, vy[, vz] (ft/s).
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
@@ -43,20 +43,20 @@ def uav_step_row(row, cx, cy, cz, V):
     wx, wy, wz, _ = velocity_setpoint_eq24(cx, cy, cz, V.kappa, V.max_speed)
     wz = clip(wz, -V.max_climb_rate, V.max_climb_rate)
     dx, dy, dz = wx - vx, wy - vy, wz - vz
-    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    n = fm.sqrt(dx * dx + dy * dy + dz * dz)
     reach = V.max_accel * dt
     if n > reach:
         k = reach / n
         dx, dy, dz = dx * k, dy * k, dz * k
     nx, ny, nz = vx + dx, vy + dy, vz + dz
     if nx != 0.0 or ny != 0.0:
-        psi = math.atan2(ny, nx)
+        psi = fm.atan2(ny, nx)
     return (
         x + dt * (0.5 * (vx + nx)),
         y + dt * (0.5 * (vy + ny)),
         z + dt * (0.5 * (vz + nz)),
         wrap(psi),
-        math.sqrt(nx * nx + ny * ny + nz * nz),
+        fm.sqrt(nx * nx + ny * ny + nz * nz),
         0.0, 0.0, 0.0, 0.0,
         nx, ny, nz,
     )  # fmt: skip

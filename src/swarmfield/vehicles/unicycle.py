@@ -9,12 +9,12 @@ offset). A ground vehicle: 2D only.
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarmfield import _math as fm
 from swarmfield._jit import driver, scalar
 from swarmfield.vehicles.base import (
     COMMON_COLUMNS,
@@ -54,9 +54,9 @@ def arc_eq21_23(psi, distance, dpsi):
     u = PI * (dpsi / TWO_PI)
     if u == 0.0:
         u = SINC_EPS
-    chord = distance * (math.sin(u) / u)
+    chord = distance * (fm.sin(u) / u)
     mid = psi + 0.5 * dpsi
-    return chord * math.cos(mid), chord * math.sin(mid)
+    return chord * fm.cos(mid), chord * fm.sin(mid)
 
 
 @scalar

@@ -1,0 +1,199 @@
+"""The per-robot pass of the fused step, in lanes: the command of eq. (15)/(16) and the vehicle
+step of a batch of robots of one group at a time, each stage a loop over the batch's lanes that
+LLVM compiles to SIMD instructions.
+
+The robots of a work item are dealt into one batch per group (up to :data:`LANES` robots of
+that group, in canonical order); a full batch, and at the end every partial one, runs the
+stages of :func:`batch`:
+
+1. gather: each lane's full row (the vehicle state) and robot–robot sum into stack arrays;
+2. the formation, attraction and robot terms of eq. (15)/(16)
+   (:func:`~swarmfield.fields.command.field_terms_eq15_16`), over the lanes;
+3. for each obstacle in turn, its term of eq. (11) (:func:`~swarmfield.fields.avoidance.
+   obstacle_eq11`), over the lanes; then the sum of eq. (15)/(16)
+   (:func:`~swarmfield.fields.command.command_sum_eq15_16`);
+4. the group's vehicle model (its ``*_step_row``, eq. (17)–(27) for the truck), over the lanes;
+5. store: each lane's new row, its finiteness, its diagnostics.
+
+Each lane computes exactly what :func:`~swarmfield.fields.command.command_eq15_16` and
+:func:`~swarmfield.vehicles.dispatch.vehicle_step` compute for that robot (the same functions,
+the same order of additions), so a robot's result does not depend on the batch it falls in:
+bitwise the same for any number of threads or split of the work.
+
+The stages vectorise because the equations are branch-free where it matters and their
+elementary functions are :mod:`swarmfield._math`'s (plain arithmetic LLVM inlines), and
+because the lanes live in stack arrays (:mod:`.scratch`) that LLVM knows overlap nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+from swarmfield import _math as fm
+from swarmfield._jit import inline, scalar, stage
+from swarmfield._scratch import floats, ints
+from swarmfield.compiled.plan import MIXED_MODELS
+from swarmfield.fields.avoidance import obstacle_eq11
+from swarmfield.fields.command import command_sum_eq15_16, field_terms_eq15_16
+from swarmfield.vehicles.base import POINT, RC_TRUCK, UNICYCLE, load_row, store_row
+from swarmfield.vehicles.point import point_step_row
+from swarmfield.vehicles.rc_truck import truck_step_row
+from swarmfield.vehicles.uav import uav_step_row
+from swarmfield.vehicles.unicycle import unicycle_step_row
+
+#: Robots per batch (the stack arrays hold this many lanes of each quantity).
+LANES = 32
+#: Stack array sizes: 12 columns of a full row; the command's partial sums (3 + 3 + 3 + 1).
+ROWS = 12 * LANES
+SUMS = 10 * LANES
+#: Groups a work item deals batches for at once (more are dealt in rounds of this many).
+GROUPS = 16
+PENDING = GROUPS * LANES
+
+
+@scalar
+def _lane_row(W, j):
+    """Lane j's full row (12 floats) from the column-major lane array W."""
+    return (
+        W[j], W[LANES + j], W[2 * LANES + j], W[3 * LANES + j], W[4 * LANES + j],
+        W[5 * LANES + j], W[6 * LANES + j], W[7 * LANES + j], W[8 * LANES + j],
+        W[9 * LANES + j], W[10 * LANES + j], W[11 * LANES + j],
+    )  # fmt: skip
+
+
+@scalar
+def _put_row(N, j, new):
+    """Lane j of the column-major lane array N ← the full row ``new`` (explicit stores: a loop
+    over a tuple's items would index it at run time, which stops the vectoriser)."""
+    N[j] = new[0]
+    N[LANES + j] = new[1]
+    N[2 * LANES + j] = new[2]
+    N[3 * LANES + j] = new[3]
+    N[4 * LANES + j] = new[4]
+    N[5 * LANES + j] = new[5]
+    N[6 * LANES + j] = new[6]
+    N[7 * LANES + j] = new[7]
+    N[8 * LANES + j] = new[8]
+    N[9 * LANES + j] = new[9]
+    N[10 * LANES + j] = new[10]
+    N[11 * LANES + j] = new[11]
+
+
+@stage
+def batch(idx, n, X, ws, ref, tb, g, XN, near, clear):
+    """Stages 1–5 for the 1 ≤ n ≤ LANES robots of group g at canonical slots idx[:n]; returns
+    how many new rows are not finite. Stages 1–4 run all LANES lanes (the lanes past n compute
+    the last robot again and are dropped): loops of a fixed length vectorise where loops of a
+    length known only at run time may not."""
+    order = ws.order
+    acc = ws.acc
+    cmap = tb.cmap
+    F = tb.form[g]
+    A = tb.avoid[g]
+    T = tb.attract[0]
+    V = tb.veh[g]
+    W = floats(ROWS)
+    N = floats(ROWS)
+    S = floats(SUMS)
+    for j in range(LANES):  # 1. gather (lanes past n repeat the last robot: every stage
+        u = idx[min(j, n - 1)]  # then runs a fixed number of lanes, which LLVM vectorises best)
+        _put_row(W, j, load_row(X, order[u], cmap))
+        S[j] = acc[u, 0]
+        S[LANES + j] = acc[u, 1]
+        S[2 * LANES + j] = acc[u, 2]
+    for j in range(LANES):  # 2. formation, robots, attraction
+        part, att = field_terms_eq15_16(
+            W[j], W[LANES + j], W[2 * LANES + j], ref, F, T,
+            (S[j], S[LANES + j], S[2 * LANES + j]),
+        )  # fmt: skip
+        S[j] = part[0]
+        S[LANES + j] = part[1]
+        S[2 * LANES + j] = part[2]
+        S[3 * LANES + j] = att[0]
+        S[4 * LANES + j] = att[1]
+        S[5 * LANES + j] = att[2]
+        S[6 * LANES + j] = 0.0
+        S[7 * LANES + j] = 0.0
+        S[8 * LANES + j] = 0.0
+        S[9 * LANES + j] = math.inf
+    for k in range(tb.orad.size):  # 3. obstacles, one at a time
+        ox = tb.oc[k, 0]
+        oy = tb.oc[k, 1]
+        oz = tb.oc[k, 2]
+        rad = tb.orad[k]
+        for j in range(LANES):
+            vx, vy, vz, gap = obstacle_eq11(
+                W[j] - ox, W[LANES + j] - oy, W[2 * LANES + j] - oz, rad, A
+            )
+            S[6 * LANES + j] += vx
+            S[7 * LANES + j] += vy
+            S[8 * LANES + j] += vz
+            c = S[9 * LANES + j]
+            S[9 * LANES + j] = fm.select((gap < c) | (gap != gap), gap, c)
+    for j in range(LANES):  # the sum of eq. (15)/(16)
+        ux, uy, uz = command_sum_eq15_16(
+            (S[j], S[LANES + j], S[2 * LANES + j]),
+            (S[6 * LANES + j], S[7 * LANES + j], S[8 * LANES + j]),
+            (S[3 * LANES + j], S[4 * LANES + j], S[5 * LANES + j]),
+        )  # fmt: skip
+        S[j] = ux
+        S[LANES + j] = uy
+        S[2 * LANES + j] = uz
+    # 4. the vehicle: one loop per model (only the swarm's own model when it has one: the
+    # number of dimensions of tb.models is known when the step is compiled)
+    models = tb.models.ndim
+    kind = V.kind if models == MIXED_MODELS else models - 1
+    if kind == RC_TRUCK:
+        for j in range(LANES):
+            _put_row(N, j, truck_step_row(_lane_row(W, j), S[j], S[LANES + j],
+                                          S[2 * LANES + j], V))  # fmt: skip
+    elif kind == POINT:
+        for j in range(LANES):
+            _put_row(N, j, point_step_row(_lane_row(W, j), S[j], S[LANES + j],
+                                          S[2 * LANES + j], V))  # fmt: skip
+    elif kind == UNICYCLE:
+        for j in range(LANES):
+            _put_row(N, j, unicycle_step_row(_lane_row(W, j), S[j], S[LANES + j],
+                                             S[2 * LANES + j], V))  # fmt: skip
+    else:
+        for j in range(LANES):
+            _put_row(N, j, uav_step_row(_lane_row(W, j), S[j], S[LANES + j],
+                                        S[2 * LANES + j], V))  # fmt: skip
+    bad = 0
+    for j in range(n):  # 5. store
+        u = idx[j]
+        if not store_row(XN, u, cmap, _lane_row(N, j)):
+            bad += 1
+        near[u] = fm.sqrt(acc[u, 3])
+        clear[u] = S[9 * LANES + j]
+    return bad
+
+
+@inline
+def rows_part(lo, hi, X, ws, R_ref, tb, XN, near, clear):
+    """The per-robot pass of the live robots lo … hi − 1 (canonical order) under the
+    reference ``R_ref``: dealt into one batch per group, each run by :func:`batch` when full
+    and at the end. Returns how many new rows are not finite."""
+    stab = ws.stab
+    groups = tb.veh.shape[0]
+    pend = ints(PENDING)
+    count = ints(GROUPS)
+    bad = 0
+    for g0 in range(0, groups, GROUPS):  # groups g0 … g0 + GROUPS − 1 in this round
+        for q in range(GROUPS):
+            count[q] = 0
+        for u in range(lo, hi):
+            q = stab[u] - g0
+            if 0 <= q < GROUPS:
+                c = count[q]
+                pend[q * LANES + c] = u
+                c += 1
+                if c == LANES:
+                    bad += batch(pend[q * LANES :], c, X, ws, R_ref, tb, g0 + q, XN, near, clear)
+                    c = 0
+                count[q] = c
+        for q in range(GROUPS):
+            if count[q]:
+                bad += batch(pend[q * LANES:], count[q], X, ws, R_ref, tb, g0 + q, XN, near,
+                             clear)  # fmt: skip
+    return bad
