@@ -42,7 +42,7 @@ from swarmfield.vehicles.uav import uav_step_row
 from swarmfield.vehicles.unicycle import unicycle_step_row
 
 #: Robots per batch (the stack arrays hold this many lanes of each quantity).
-LANES = 32
+LANES = 16
 #: Stack array sizes: 12 columns of a full row; the command's partial sums (3 + 3 + 3 + 1).
 ROWS = 12 * LANES
 SUMS = 10 * LANES
