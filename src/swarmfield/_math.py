@@ -86,6 +86,17 @@ else:
 
 if DISABLED:
 
+    def floor(x):
+        """⌊x⌋ as a Python float (numpy's scalars would warn where the compiled code is silent:
+        an exponential that underflows to 0 is no error)."""
+        return float(math.floor(x)) if math.isfinite(x) else float(x)
+
+else:
+    floor = np.floor
+
+
+if DISABLED:
+
     def select(c, a, b):
         """``a`` where ``c`` else ``b``."""
         return a if c else b
@@ -167,7 +178,7 @@ def exp(x):
     """
     xc = select(x > -746.0, x, -746.0)  # NaN → −746 here (selected back at the end)
     xc = select(xc < 710.0, xc, 710.0)
-    k = np.floor(xc * LOG2E + 0.5)
+    k = floor(xc * LOG2E + 0.5)
     hi = xc - k * LN2_HI  # exact
     lo = k * LN2_LO
     r = hi - lo
@@ -220,7 +231,7 @@ def sincos(x):
     order terms; the quadrant k mod 4 swaps and signs them. NaN for |x| ≥ 1e15 (where the
     reduction fails) and for non-finite x.
     """
-    fn = np.floor(x * TWO_OVER_PI + 0.5)
+    fn = floor(x * TWO_OVER_PI + 0.5)
     fn = select(abs(fn) < 1e15, fn, 0.0)  # huge, inf, NaN: a harmless k (NaN below)
     a = x - fn * PIO2_1  # exact for |k| < 2^20
     w = fn * PIO2_2  # exact
