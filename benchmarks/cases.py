@@ -381,8 +381,10 @@ def case_vectorisation(spec: dict) -> dict:
         out[name] = {
             "vector_double_instructions": len(widths),
             "widest_vector": max(widths, default=1),
-            "scalar_calls": {  # the C library's, or LLVM's scalar intrinsics
-                f: len(re.findall(rf"call [^\n]*@(?:llvm\.)?{f}(?:\.f64)?\(", ir))
+            # the C library's, or LLVM's intrinsics (a vector one, llvm.exp.v4f64, is still
+            # one library call per lane)
+            "scalar_calls": {
+                f: len(re.findall(rf"call [^\n]*@(?:llvm\.)?{f}(?:\.f64|\.v\d+f64)?\(", ir))
                 for f in ("exp", "sin", "cos", "atan2", "fmod")
             },
             "scalar_sqrt": len(re.findall(r"@llvm\.sqrt\.f64\(", ir)),
