@@ -1,7 +1,10 @@
 """How swarmfield compiles its physics with numba, in one place.
 
-- :func:`scalar` compiles a per-robot or per-pair function of the paper (eq. 1–27). It is
-  compiled into whatever calls it; it is never an entry point of its own.
+- :func:`scalar` compiles a per-robot or per-pair function of the paper (eq. 1–27). LLVM
+  inlines it into whatever calls it (so that loops over robots or pairs vectorise); it is
+  never an entry point of its own, and has no Python entry point (:class:`CompiledOnly`).
+- :func:`stage` compiles a part of a driver with loops of its own (called, not inlined;
+  compiled-only as well).
 - :func:`inline` is :func:`scalar` inlined at numba's IR level (per-robot functions that
   take arrays: no reference counting per call).
 - :func:`driver` compiles an entry point called from Python (an array driver or the fused

@@ -2,7 +2,8 @@
 
 numba compiles ``math.exp``, ``math.sin`` and ``math.atan2`` to calls of the C library, one
 value at a time: a loop that calls them is not vectorised (numba's SVML path is not
-available with the published llvmlite), and they cost 9–29 ns each. The functions here are
+available with the published llvmlite), and they cost 5–15 ns each (benchmark case
+``transcendentals``; ≈ 1.7–2.7 ns per value for these, vectorised). The functions here are
 plain arithmetic with no branches on the argument (selects instead of ``if``), so LLVM
 inlines them and vectorises the loops around them (AVX2/AVX-512 lanes of float64).
 

@@ -1,7 +1,9 @@
 """The per-robot vehicle step of the fused step: one model per robot, chosen by its record.
 
-:func:`vehicle_step` sends a robot's full row to its model's step function (``V.kind``); the
-fused step loops over the robots of every group with it, so a mixed swarm is one pass.
+:func:`vehicle_step` sends a robot's full row to its model's step function (``V.kind``): the
+decentralised step (:mod:`swarmfield.compiled.sensed`) loops over the robots of every group
+with it, so a mixed swarm is one pass. (The fused step's lanes, :mod:`swarmfield.compiled.
+lanes`, pick the model once per batch of one group's robots instead.)
 """
 
 from __future__ import annotations
