@@ -594,3 +594,19 @@ def test_robot_avoidance_literal_and_corrected():
     assert v2[0, 0] > 0 > v2[1, 0]  # toward each other, as printed
     want = O.pair_term_eq11((-1.0, 0.0, 0.0), lit, 10.0)[:2]
     np.testing.assert_allclose(v2[0], want, rtol=1e-12)
+
+
+def test_the_equations_run_only_in_compiled_code():
+    """A per-robot equation has no Python entry point (it is compiled into the drivers): called
+    from Python it raises a TypeError naming it, instead of crashing the interpreter; the array
+    function is its Python face. With the JIT off it is plain Python and simply runs."""
+    from swarmfield._jit import DISABLED
+    from swarmfield.fields.limiting import s_out_eq3
+
+    want = 1.0 / (1.0 + math.exp(0.2 * 3.0))
+    assert float(s_out(3.0, 0.2)) == pytest.approx(want, rel=1e-15)
+    if DISABLED:
+        assert s_out_eq3(3.0, 0.2) == pytest.approx(want, rel=1e-15)
+    else:
+        with pytest.raises(TypeError, match="s_out_eq3 runs only inside swarmfield's compiled"):
+            s_out_eq3(3.0, 0.2)
