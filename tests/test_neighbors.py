@@ -28,6 +28,8 @@ from swarmfield.fields import AvoidanceParams, robot_avoidance
 from swarmfield.fields.avoidance import (
     AVOIDANCE_DTYPE,
     MAX_COORD,
+    avoidance_lane_eq11,
+    avoidance_pair_eq11,
     avoidance_record,
     coincident_direction,
     cutoff_radius,
@@ -537,3 +539,75 @@ def test_mixed_avoidance_classes_against_the_oracle(literal):
     seen = alive & (s.group != 2)
     without = engine.command_terms(m, s.positions, seen, sim.reference(), s.group)[0]["robots"]
     assert np.abs(without[seen] - terms["robots"][seen]).max() > 1e-3
+
+
+@numba.njit
+def _pair_by_pair_2d(term, table, nx, ny, rc2, ws):
+    """The dense sweep written pair by pair (one class, 2D): the order of additions the
+    buffered sweep must keep, as the sweep did before it buffered its pairs."""
+    _, _, _, sp, sid, stab, starts, acc = ws
+    P = table[0]
+    for phase in range(2):
+        for w in range(phase, ny, 2):
+            for c in range(w * nx, w * nx + nx):
+                a0 = starts[c]
+                a1 = starts[c + 1]
+                cx = c % nx
+                hi0 = starts[c + 2] if cx + 1 < nx else a1
+                xa = max(cx - 1, 0)
+                xb = min(cx + 1, nx - 1) + 1
+                for a in range(a0, a1):
+                    ax = 0.0
+                    ay = 0.0
+                    ba = acc[a, 3]
+                    ranges = [(a + 1, hi0)]
+                    if w + 1 < ny:
+                        row = nx * (w + 1)
+                        ranges.append((starts[row + xa], starts[row + xb]))
+                    for lo, hi in ranges:
+                        for s in range(lo, hi):
+                            dx = sp[a, 0] - sp[s, 0]
+                            dy = sp[a, 1] - sp[s, 1]
+                            r2 = dx * dx + dy * dy
+                            if r2 <= rc2:
+                                tx, ty, _ = term(dx, dy, 0.0, r2, sid[a], sid[s], P)
+                                ax += tx
+                                ay += ty
+                                acc[s, 0] -= tx
+                                acc[s, 1] -= ty
+                                ba = min(ba, r2)
+                                acc[s, 3] = min(acc[s, 3], r2)
+                    acc[a, 0] += ax
+                    acc[a, 1] += ay
+                    acc[a, 3] = ba
+
+
+@pytest.mark.kernel
+def test_buffered_sweep_adds_as_the_pair_by_pair_sweep():
+    """A crowd so dense that a robot's pairs overflow the pair buffer (flushed in the middle of
+    a robot's pairs): the buffered, vectorised sweep still adds every term in the order of the
+    pair-by-pair sweep, so the sums agree bit for bit. (Before the carry across flushes, a
+    robot whose pairs spanned two buffers got its own sum in two parts.)"""
+    rng = np.random.default_rng(3)
+    m = 3000
+    p = np.zeros((m, 2))
+    p[:, 0] = rng.uniform(0.0, 60.0, m)  # ≈ 100 robots per 8.6 ft cell: > PAIRS candidates
+    p[:, 1] = rng.uniform(0.0, 8.0, m)
+    rec = avoidance_record(AvoidanceParams(), dim=2)
+    assert rec.antisym and rec.cls == 0
+    tab = table(AVOIDANCE_DTYPE, [rec])
+    rc = float(rec.rc)
+    sums = []
+    for buffered in (True, False):
+        ws = cells.workspace(m)
+        ok, dense, nx, ny, nz, mask = _build(np.ascontiguousarray(p), 2, np.arange(m),
+                                             np.zeros(m, dtype=np.int64), rc, ws)  # fmt: skip
+        assert ok and dense
+        if buffered:
+            cells.sweep(avoidance_pair_eq11, avoidance_lane_eq11, tab, dense, False, nx, ny, nz,
+                        mask, rc * rc, ws)  # fmt: skip
+        else:
+            _pair_by_pair_2d(avoidance_pair_eq11, tab, nx, ny, rc * rc, ws)
+        sums.append(ws.acc.copy())
+    assert np.abs(sums[1][:, :2]).max() > 1.0  # the crowd pushes
+    assert sums[0].tobytes() == sums[1].tobytes()

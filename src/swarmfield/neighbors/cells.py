@@ -247,7 +247,7 @@ def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq):
 
 
 @stage
-def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc):
+def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry, final):
     """The n buffered pairs (first robot pa_, second ps_, ρ² pr2, in the order they were
     found) into the accumulator. Their first robots share one class, of record P.
 
@@ -255,17 +255,21 @@ def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc):
     order, each pair as a pair-by-pair sweep adds it: for two robots of P's antisymmetric
     class within the cut-off the term to the first (summed in a local, as one robot's pairs
     are contiguous) and minus it to the second (``term`` itself where the lane term cannot
-    give it), else each its own (:func:`_other`). A call of its own (once per buffer): the
-    layer flushes from two places. (The arrays come one by one: unpacked from the workspace
-    here, their reference counts would be updated in the loops.)
+    give it), else each its own (:func:`_other`). A robot's own sum is added to it once, when
+    its last pair is in: ``carry`` (robot, its partial sums, its least ρ²) holds the robot
+    whose pairs go on in the next buffer, until the ``final`` flush of the layer. So the
+    additions are those of a pair-by-pair sweep, in its order, wherever the buffer fills.
+    A call of its own (once per buffer): the layer flushes from two places. (The arrays come
+    one by one: unpacked from the workspace here, their reference counts would be updated in
+    the loops.)
     """
     _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq)
     ca = P.cls if P.antisym != 0 else -1  # -1: never one term for both
-    a = -1
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
-    ba = math.inf
+    a = np.int64(carry[0])
+    ax = carry[1]
+    ay = carry[2]
+    az = carry[3]
+    ba = carry[4]
     for q in range(n):
         if pa_[q] != a:
             if a >= 0:
@@ -304,11 +308,18 @@ def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc):
                 ay += ty
                 az += tz
                 ba = min(ba, r2)
-    if a >= 0:
-        acc[a, 0] += ax
-        acc[a, 1] += ay
-        acc[a, 2] += az
-        acc[a, 3] = min(acc[a, 3], ba)
+    if final:
+        if a >= 0:
+            acc[a, 0] += ax
+            acc[a, 1] += ay
+            acc[a, 2] += az
+            acc[a, 3] = min(acc[a, 3], ba)
+        a = -1
+    carry[0] = a
+    carry[1] = ax
+    carry[2] = ay
+    carry[3] = az
+    carry[4] = ba
 
 
 @stage
@@ -318,13 +329,16 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
     Each robot's half shell is screened without branches into a buffer of PAIRS pairs (first
     robot, second robot, ρ²), which :func:`_flush` empties when it may not hold the next
     screen, before the first screen of a robot of another class, and at the end of the layer:
-    the pairs are summed in the order they were found, whatever the flushes.
+    the sums are those of a pair-by-pair sweep (the same additions, in the same order),
+    wherever the flushes fall.
     """
     _, _, _, sp, sid, stab, starts, acc = ws
     pa_ = ints(PAIRS)
     ps_ = ints(PAIRS)
     pr2 = floats(PAIRS)
     tq = floats(PAIRS4)  # rows tx, ty, tz, ok
+    carry = floats(5)  # the robot whose pairs go on in the next buffer (see _flush)
+    carry[0] = -1.0
     r_lo = ints(6)
     r_hi = ints(6)
     n = 0
@@ -373,7 +387,8 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                     s1 = min(r_hi[r], s0 + BUFFER)
                     if n and (n + BUFFER > PAIRS or pa.cls != cls):
                         m = np.int64(n)  # (a literal 0 would type a second _flush)
-                        _flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc)
+                        _flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc,
+                               carry, False)  # fmt: skip
                         n = 0
                     P = pa
                     cls = pa.cls
@@ -397,8 +412,8 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                             pr2[n] = r2
                             n += r2 <= rc2
                     s0 = s1
-    if n:
-        _flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc)
+    _flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
+           True)  # fmt: skip
 
 
 @inline
