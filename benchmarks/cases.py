@@ -288,25 +288,31 @@ def case_transcendentals(spec: dict) -> dict:
     x = np.random.default_rng(1).uniform(-5.0, 5.0, n)
     out = np.empty_like(x)
 
-    @numba.njit(cache=False)
-    def f_exp(x, o):
-        for i in range(x.size):
-            o[i] = math.exp(x[i])
+    def over(value):
+        """A compiled loop o[i] = value(x[i]), ``value`` inlined into it (so it can vectorise)."""
 
-    @numba.njit(cache=False)
-    def f_sin(x, o):
-        for i in range(x.size):
-            o[i] = math.sin(x[i])
+        @numba.njit(cache=False)
+        def loop(x, o):
+            for i in range(x.size):
+                o[i] = value(x[i])
 
-    @numba.njit(cache=False)
-    def f_atan2(x, o):
-        for i in range(x.size):
-            o[i] = math.atan2(x[i], 1.3)
+        return loop
 
-    @numba.njit(cache=False)
-    def f_sqrt(x, o):
-        for i in range(x.size):
-            o[i] = math.sqrt(abs(x[i]))
+    inlined = numba.njit(forceinline=True)
+    values = {
+        "numba": {  # the C library's, as numba compiles math.*
+            "exp": inlined(lambda v: math.exp(v)),
+            "sin": inlined(lambda v: math.sin(v)),
+            "atan2": inlined(lambda v: math.atan2(v, 1.3)),
+            "sqrt": inlined(lambda v: math.sqrt(abs(v))),
+        },
+        "vectorised": {  # swarmfield._math's
+            "exp": inlined(lambda v: fm.exp(v)),
+            "sin": inlined(lambda v: fm.sin(v)),
+            "atan2": inlined(lambda v: fm.atan2(v, 1.3)),
+            "sqrt": inlined(lambda v: fm.sqrt(abs(v))),
+        },
+    }
 
     @numba.njit(cache=False)
     def chain_exp(x):
@@ -315,33 +321,12 @@ def case_transcendentals(spec: dict) -> dict:
             s = math.exp(-abs(x[i] + 1e-3 * s))
         return s
 
-    @numba.njit(cache=False)
-    def v_exp(x, o):
-        for i in range(x.size):
-            o[i] = fm.exp(x[i])
-
-    @numba.njit(cache=False)
-    def v_sin(x, o):
-        for i in range(x.size):
-            o[i] = fm.sin(x[i])
-
-    @numba.njit(cache=False)
-    def v_atan2(x, o):
-        for i in range(x.size):
-            o[i] = fm.atan2(x[i], 1.3)
-
-    @numba.njit(cache=False)
-    def v_sqrt(x, o):
-        for i in range(x.size):
-            o[i] = fm.sqrt(abs(x[i]))
-
     res: dict = {}
-    for name, fn in (("exp", f_exp), ("sin", f_sin), ("atan2", f_atan2), ("sqrt", f_sqrt)):
-        fn(x, out)
-        res[f"numba_{name}_ns"] = _timed(lambda f=fn: f(x, out), 5)[0] / n * 1e9
-    for name, fn in (("exp", v_exp), ("sin", v_sin), ("atan2", v_atan2), ("sqrt", v_sqrt)):
-        fn(x, out)
-        res[f"vectorised_{name}_ns"] = _timed(lambda f=fn: f(x, out), 5)[0] / n * 1e9
+    for kind, fns in values.items():
+        for name, value in fns.items():
+            loop = over(value)
+            loop(x, out)
+            res[f"{kind}_{name}_ns"] = _timed(lambda f=loop: f(x, out), 5)[0] / n * 1e9
     chain_exp(x)
     res["numba_exp_dependent_ns"] = _timed(lambda: chain_exp(x), 5)[0] / n * 1e9
     ax = np.abs(x)

@@ -79,6 +79,15 @@ def _put_row(N, j, new):
     N[11 * LANES + j] = new[11]
 
 
+@inline
+def _vehicle_lanes(step_row, W, S, V, N):
+    """Stage 4 for one vehicle model: N ← ``step_row`` of each lane's row W under its command
+    (the first three rows of S). Inlined into :func:`batch` with the model's function, so
+    each model's loop is its own and vectorises."""
+    for j in range(LANES):
+        _put_row(N, j, step_row(_lane_row(W, j), S[j], S[LANES + j], S[2 * LANES + j], V))
+
+
 @stage
 def batch(idx, n, X, ws, ref, tb, g, XN, near, clear):
     """Stages 1–5 for the 1 ≤ n ≤ LANES robots of group g at canonical slots idx[:n]; returns
@@ -144,21 +153,13 @@ def batch(idx, n, X, ws, ref, tb, g, XN, near, clear):
     models = tb.models.ndim
     kind = V.kind if models == MIXED_MODELS else models - 1
     if kind == RC_TRUCK:
-        for j in range(LANES):
-            _put_row(N, j, truck_step_row(_lane_row(W, j), S[j], S[LANES + j],
-                                          S[2 * LANES + j], V))  # fmt: skip
+        _vehicle_lanes(truck_step_row, W, S, V, N)
     elif kind == POINT:
-        for j in range(LANES):
-            _put_row(N, j, point_step_row(_lane_row(W, j), S[j], S[LANES + j],
-                                          S[2 * LANES + j], V))  # fmt: skip
+        _vehicle_lanes(point_step_row, W, S, V, N)
     elif kind == UNICYCLE:
-        for j in range(LANES):
-            _put_row(N, j, unicycle_step_row(_lane_row(W, j), S[j], S[LANES + j],
-                                             S[2 * LANES + j], V))  # fmt: skip
+        _vehicle_lanes(unicycle_step_row, W, S, V, N)
     else:
-        for j in range(LANES):
-            _put_row(N, j, uav_step_row(_lane_row(W, j), S[j], S[LANES + j],
-                                        S[2 * LANES + j], V))  # fmt: skip
+        _vehicle_lanes(uav_step_row, W, S, V, N)
     bad = 0
     for j in range(n):  # 5. store
         u = idx[j]
