@@ -21,6 +21,8 @@ import numba
 import numpy as np
 import oracles as O
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from swarmfield import compiled, engine
 from swarmfield.compiled import loop, threaded
@@ -452,6 +454,29 @@ def test_threaded_driver_is_bitwise_the_serial_kernel():
             assert par[3:] == serial[3:]
             for p, q in zip(par[:3], serial[:3], strict=True):
                 assert p.tobytes() == q.tobytes()
+
+
+@given(
+    counts=st.lists(st.integers(0, 500), min_size=1, max_size=60),
+    per_layer=st.integers(1, 4),
+    phase=st.integers(0, 1),
+    parts=st.integers(1, 6),
+)
+def test_layer_splits_cover_every_layer_of_the_phase_once(counts, per_layer, phase, parts):
+    """The threaded sweep's work items: contiguous ranges of the phase's layers, each once, in
+    order, at most ``parts`` of them, none empty; no item holds more robots than an equal
+    share plus its heaviest layer (a disc's middle rows hold most of its robots)."""
+    cells_counts = np.repeat(np.asarray(counts), per_layer) // per_layer
+    starts = np.concatenate(([0], np.cumsum(cells_counts)))
+    layers = len(counts)
+    splits = threaded._layer_splits(starts, per_layer, layers, phase, parts)
+    tasks = (layers - phase + 1) // 2
+    flat = [t for a, b in splits for t in range(a, b)]
+    assert flat == list(range(tasks))
+    assert len(splits) <= parts and all(b > a for a, b in splits)
+    load = np.diff(starts[np.arange(layers + 1) * per_layer])[phase::2] + 1.0
+    for a, b in splits:
+        assert load[a:b].sum() <= load.sum() / len(splits) + load.max() + 1e-9
 
 
 @pytest.mark.kernel

@@ -1,4 +1,4 @@
-"""Scratch arrays on the stack, for the vectorised loops of the fused step.
+"""Scratch arrays on the stack, and wide vectors, for the vectorised loops of the fused step.
 
 LLVM vectorises a loop that reads some arrays and writes others only when it can prove they
 do not overlap. Arrays allocated on the heap (``np.empty``) or handed in as arguments are
@@ -8,6 +8,12 @@ vectorise with no run-time overlap checks.
 
 :func:`floats` and :func:`ints` are compiled into the function that calls them (the array
 lives in that function's frame, until it returns: it must not be returned or stored).
+
+:func:`wide_vectors`, called in a compiled function, lets LLVM vectorise that function's
+loops with the widest vectors the CPU has (512 bits with AVX-512). LLVM's tuning for many
+Intel CPUs prefers 256 bits everywhere ("prefer-256-bit"); numba's only way to change that is
+the process-wide ``NUMBA_CPU_FEATURES``, which would change every numba function of the
+process. The width does not change results: each lane computes the same operations.
 """
 
 from __future__ import annotations
@@ -28,6 +34,9 @@ if DISABLED:
     def ints(n):
         """An int64 scratch array of n elements (uninitialised)."""
         return np.empty(n, dtype=np.int64)
+
+    def wide_vectors():
+        """Vectorise the calling function's loops with the widest vectors (compiled only)."""
 
 else:
     from llvmlite import ir
@@ -63,3 +72,16 @@ else:
 
     floats = _stack(types.float64, ir.DoubleType())
     ints = _stack(types.int64, ir.IntType(64))
+
+    @intrinsic
+    def wide_vectors(typingctx):
+        """Vectorise the calling function's loops with the widest vectors the CPU has: the
+        LLVM function attribute ``"prefer-vector-width"="512"`` on the function being
+        compiled (llvmlite knows only LLVM's keyword attributes, so the string attribute is
+        added to its set directly; it is printed as it is)."""
+
+        def codegen(context, builder, signature, args):
+            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            return context.get_dummy_value()
+
+        return types.void(), codegen

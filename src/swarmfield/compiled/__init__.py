@@ -42,6 +42,7 @@ class _Static:
         self.tables: plan.Tables | None = None
         self.fixed = type(model.reference) is FixedReference
         self.ref: np.ndarray | None = None
+        self.has_attract = False  # (fixed reference) whether it has an attractive point
 
     def sensing_for(self, model: Any, sp: Any) -> np.ndarray:
         """The sensing table of ``model`` (built once)."""
@@ -82,10 +83,12 @@ def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
     if st.fixed:
         if st.ref is None:
             st.ref = plan.reference_rows(model, 0, 1)
+            st.has_attract = bool(st.ref[:, R_ATTRACT].any())
         ref = st.ref
+        has_attract = st.has_attract
     else:
         ref = plan.reference_rows(model, int(state.step), int(n))
-    has_attract = bool(ref[:, R_ATTRACT].any())
+        has_attract = bool(ref[:, R_ATTRACT].any())
     tb = st.tables_for(model, distances, has_attract)
     return (x, alive, act, group, int(n), ref, tb), distances
 

@@ -31,7 +31,7 @@ import math
 
 from swarmfield import _math as fm
 from swarmfield._jit import inline, scalar, stage
-from swarmfield._scratch import floats, ints
+from swarmfield._scratch import floats, ints, wide_vectors
 from swarmfield.compiled.plan import MIXED_MODELS
 from swarmfield.fields.avoidance import obstacle_eq11
 from swarmfield.fields.command import command_sum_eq15_16, field_terms_eq15_16
@@ -94,6 +94,7 @@ def batch(idx, n, X, ws, ref, tb, g, XN, near, clear):
     how many new rows are not finite. Stages 1–4 run all LANES lanes (the lanes past n compute
     the last robot again and are dropped): loops of a fixed length vectorise where loops of a
     length known only at run time may not."""
+    wide_vectors()
     order = ws.order
     acc = ws.acc
     cmap = tb.cmap

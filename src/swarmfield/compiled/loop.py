@@ -45,12 +45,14 @@ def neighbours(X, ids, tab, tb, ws):
     """Every live robot's robot–robot sum into ``ws.acc`` (canonical order); returns ok.
 
     Without avoidance the robots are only copied in their order (the sums stay 0); else the
-    cell list of side ``tb.rc`` (infinite for exact sums: one cell, every pair).
+    cell list of side ``tb.rc`` (infinite for exact sums and for small swarms: one cell,
+    every pair screened; :func:`~swarmfield.neighbors.cells.cell_side`).
     """
     dim = tb.dim
     if not tb.avoid_on:
         return cells.load_unsorted(X, dim, ids, tab, ws)
-    ok, dense, nx, ny, nz, mask = cells.build(X, dim, ids, tab, tb.rc, ws)
+    side = cells.cell_side(tb.rc, ids.size)
+    ok, dense, nx, ny, nz, mask = cells.build(X, dim, ids, tab, side, ws)
     if ok and ids.size >= 2:
         cells.sweep(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, dense, dim == 3, nx,
                     ny, nz, mask, tb.rc * tb.rc, ws)  # fmt: skip
@@ -208,7 +210,7 @@ def build(X, ids, grp, tb, ws):
     avoidance); returns (ok, dense, nx, ny, nz, mask)."""
     if not tb.avoid_on:
         return cells.load_unsorted(X, tb.dim, ids, grp, ws), True, 1, 1, 1, 0
-    return cells.build(X, tb.dim, ids, grp, tb.rc, ws)
+    return cells.build(X, tb.dim, ids, grp, cells.cell_side(tb.rc, ids.size), ws)
 
 
 @driver

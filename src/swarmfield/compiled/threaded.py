@@ -5,8 +5,8 @@ measurable; within a step the compiled parts (:mod:`.loop`) release the GIL and 
 ``workers`` threads:
 
 1. :func:`loop.build` (one work item): the cell list and the canonical order;
-2. the neighbour sweep: dense layout, the even cell layers split into work items, then the odd
-   ones; hashed layout, chunks of robots;
+2. the neighbour sweep: dense layout, the even cell layers split into work items of nearly
+   equal numbers of robots, then the odd ones; hashed layout, chunks of robots;
 3. :func:`loop.rows`: the command and vehicle step, robots split into work items.
 
 The split of the work is fixed by the problem size alone and every item writes disjoint rows,
@@ -32,6 +32,25 @@ def _splits(total: int, parts: int) -> list[tuple[int, int]]:
     parts = max(1, min(parts, total))
     edges = [total * j // parts for j in range(parts + 1)]
     return [(edges[j], edges[j + 1]) for j in range(parts) if edges[j + 1] > edges[j]]
+
+
+def _layer_splits(
+    starts: np.ndarray, per_layer: int, layers: int, phase: int, parts: int
+) -> list[tuple[int, int]]:
+    """The layers 2t + phase of a dense sweep cut into at most ``parts`` contiguous ranges of t
+    holding nearly equal numbers of robots (``starts``: the cell list's bucket starts; a layer
+    is ``per_layer`` cells). A swarm is seldom uniform over its bounding box (a disc is dense
+    in its middle rows), so equal numbers of layers would leave one thread waiting."""
+    edges = starts[np.arange(layers + 1) * per_layer]
+    load = np.diff(edges)[phase::2].astype(np.float64) + 1.0  # + 1: a layer costs a little
+    total = load.size
+    parts = max(1, min(parts, total))
+    cum = np.concatenate(([0.0], np.cumsum(load)))
+    want = cum[-1] * np.arange(1, parts) / parts
+    cuts = np.clip(np.searchsorted(cum, want), 1, total)  # the edge nearest each wanted load
+    cuts -= (want - cum[cuts - 1]) < (cum[cuts] - want)
+    bounds = [0, *sorted(set(int(c) for c in cuts) - {0, total}), total]
+    return [(bounds[j], bounds[j + 1]) for j in range(len(bounds) - 1) if bounds[j + 1] > bounds[j]]
 
 
 def run(args: tuple, workers: int) -> tuple:
@@ -62,11 +81,13 @@ def run(args: tuple, workers: int) -> tuple:
                 break
             if tb.avoid_on and m >= 2:
                 if dense:
-                    layers = nz if tb.dim == 3 else ny
+                    three = tb.dim == 3
+                    layers = nz if three else ny
+                    per_layer = nx * ny if three else nx
                     for phase in (0, 1):
                         wait(
                             pool.submit(loop.dense_part, phase, t0, t1, nx, ny, nz, tb, ws)
-                            for t0, t1 in _splits(int(cells.layer_tasks(layers, phase)), items)
+                            for t0, t1 in _layer_splits(ws.starts, per_layer, layers, phase, items)
                         )
                 else:
                     wait(

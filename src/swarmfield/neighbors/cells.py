@@ -14,10 +14,11 @@ evaluators of the avoidance field, eq. (9)–(11), are
 
 1. :func:`build`: bin the live robots into cubic cells of side h ≥ max r_c over their bounding
    box (h = r_c·(1 + μ), μ = 16ε·(extent/r_c + 1), so that rounding of the cell coordinates
-   never puts two robots within r_c more than one cell apart), numbered densely (x fastest)
-   when the box holds at most 4m + 64 cells, else hashed into 2^k ≥ 2m buckets. A stable
-   counting sort, then ascending row within a bucket: the *canonical order* depends on the
-   positions and rows alone. 2D is the z = 0 layer of the same grid.
+   never puts two robots within r_c more than one cell apart; the fused step bins a swarm of
+   at most :data:`ONE_CELL_MAX` robots into one cell, :func:`cell_side`), numbered densely
+   (x fastest) when the box holds at most 4m + 64 cells, else hashed into 2^k ≥ 2m buckets.
+   A stable counting sort, then ascending row within a bucket: the *canonical order* depends
+   on the positions and rows alone. 2D is the z = 0 layer of the same grid.
 2. :func:`dense_layers`: each pair once over the half shell (rest of the own cell, the cell to
    the right, the three cells of the next row and, in 3D, the nine of the next plane); for two
    robots of the same antisymmetric class (``cls``, equal records: groups may share one) the
@@ -41,10 +42,14 @@ from typing import NamedTuple
 import numpy as np
 
 from swarmfield._jit import inline, scalar, stage
-from swarmfield._scratch import floats, ints
+from swarmfield._scratch import floats, ints, wide_vectors
 
 CMAX = 1 << 40  # cell coordinates are clamped here (clamping keeps neighbours neighbours)
 CHUNK = 256  # robots per work item (hashed layout)
+#: Robots up to which :func:`cell_side` puts them all in one cell (every pair screened): for
+#: so few, binning and sweeping cells costs more than the pairs it skips (10 robots: 0.83 µs
+#: a step in one cell, 1.15 µs in cells of side r_c; 32: 2.7 and 2.9; 50: 5.4 and 4.9).
+ONE_CELL_MAX = 32
 BUFFER = 128  # candidates screened per batch
 PAIRS = 512  # pairs buffered between flushes (dense layout): at least 2·BUFFER
 PAIRS4 = 4 * PAIRS
@@ -80,6 +85,14 @@ def workspace(m):
         np.empty(4 * m + 66, dtype=np.int64),
         np.empty((m, ACC_COLUMNS)),
     )
+
+
+@scalar
+def cell_side(rc, m):
+    """The side of the cells (ft) for m robots and the largest cut-off rc: rc, or infinite
+    (one cell) for at most :data:`ONE_CELL_MAX` robots. Either way the sweeps screen the
+    pairs at the cut-off itself; the side only decides which pairs are screened."""
+    return math.inf if m <= ONE_CELL_MAX else rc
 
 
 @scalar
@@ -259,12 +272,19 @@ def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry
     its last pair is in: ``carry`` (robot, its partial sums, its least ρ²) holds the robot
     whose pairs go on in the next buffer, until the ``final`` flush of the layer. So the
     additions are those of a pair-by-pair sweep, in its order, wherever the buffer fills.
+    When every record of the table is of P's antisymmetric class (one avoidance class, the
+    common case) no pair looks its second robot's class up.
     A call of its own (once per buffer): the layer flushes from two places. (The arrays come
     one by one: unpacked from the workspace here, their reference counts would be updated in
     the loops.)
     """
+    wide_vectors()
     _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq)
     ca = P.cls if P.antisym != 0 else -1  # -1: never one term for both
+    one = ca >= 0  # every record of P's antisymmetric class: no pair needs its class looked up
+    for g in range(table.size):
+        one &= table[g].cls == ca
+    rc2 = P.rc2
     a = np.int64(carry[0])
     ax = carry[1]
     ay = carry[2]
@@ -284,8 +304,8 @@ def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry
             ba = math.inf
         s = ps_[q]
         r2 = pr2[q]
-        if table[stab[s]].cls == ca:  # one class: one term, +a and −s
-            if r2 <= P.rc2:
+        if one or table[stab[s]].cls == ca:  # one class: one term, +a and −s
+            if r2 <= rc2:
                 if tq[3 * PAIRS + q] != 0.0:
                     tx = tq[q]
                     ty = tq[PAIRS + q]
@@ -332,6 +352,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
     the sums are those of a pair-by-pair sweep (the same additions, in the same order),
     wherever the flushes fall.
     """
+    wide_vectors()
     _, _, _, sp, sid, stab, starts, acc = ws
     pa_ = ints(PAIRS)
     ps_ = ints(PAIRS)
@@ -586,12 +607,6 @@ def sweep(term, lane, table, dense, three, nx, ny, nz, mask, rc2, ws):
     else:
         hashed_chunks(term, table, 0, (m + CHUNK - 1) // CHUNK, three, mask, rc2, ws)
     return 0
-
-
-@inline
-def layer_tasks(layers, phase):
-    """Number of layers of parity ``phase`` (the work of one dense phase)."""
-    return (layers - phase + 1) // 2
 
 
 @inline
