@@ -30,6 +30,10 @@ PYTHON = sys.executable
 CLI = str(Path(PYTHON).with_name("swarmfield"))
 
 FULL_N = [10, 1_000, 10_000, 100_000, 1_000_000]
+#: Steps in one call at least, for the fused step: a call's own cost (the robots gathered in
+#: row order and sorted once, the state copied back; ≈ 1–2 steps' worth at 10⁶) is then a
+#: small share at every N, so the rates compare steps, not calls.
+FUSED_MIN_STEPS = 20
 QUICK_N = [10, 1_000, 10_000]
 
 
@@ -53,7 +57,7 @@ def plan(quick: bool) -> list[dict]:
     fused_budget = 1e6 if quick else 4e6
     for vehicle in ("point", "rc_truck"):
         for n in sizes:
-            steps = steps_for(n, fused_budget)
+            steps = steps_for(n, fused_budget, lo=FUSED_MIN_STEPS)
             repeats = 2 if n < 1_000_000 else 1
             cases.append(_scaling("fused", vehicle, n, steps, repeats=repeats))
         for n in [s for s in sizes if s <= (1_000 if quick else 100_000)]:
@@ -66,7 +70,7 @@ def plan(quick: bool) -> list[dict]:
             cases.append(_scaling("ckdtree", vehicle, n, steps))
     for vehicle in ("mixed", "uav"):  # three groups in one step; 3D
         for n in [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000]:
-            steps = steps_for(n, fused_budget)
+            steps = steps_for(n, fused_budget, lo=FUSED_MIN_STEPS)
             cases.append(_scaling("fused", vehicle, n, steps, repeats=2 if n < 1_000_000 else 1))
     cases.append(
         {
@@ -255,6 +259,10 @@ def targets(results: list[dict], cli: dict) -> dict:
     if pc and "result" in pc[0]:
         rtf = pc[0]["result"]["fused_chunks"]["realtime_factor"]
         out["paper_circle_realtime_factor_simd_goal"] = _target(">= 3000", rtf, rtf >= 3000)
+    big_truck = _rate_of(results, "rc_truck", 1_000_000)
+    if big_truck is not None and truck is not None:
+        ratio = big_truck / truck  # "the same rate", within the ±10 % the serial cases vary by
+        out["rc_truck_1e6_over_1e5_simd_goal"] = _target(">= 0.9", ratio, ratio >= 0.9)
     figs = _pick(results, case="figure_presets")
     if figs and "result" in figs[0]:
         for name, r in figs[0]["result"].items():

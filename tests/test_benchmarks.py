@@ -69,16 +69,18 @@ def test_plan_names_only_known_cases_and_targets_read_them():
         for spec in bench_run.plan(quick):
             assert spec["case"] in cases.CASES
     fake = [
-        {"spec": {"case": "scaling", "impl": "fused", "vehicle": v, "n": 100_000},
+        {"spec": {"case": "scaling", "impl": "fused", "vehicle": v, "n": n},
          "result": {"robot_steps_per_s": rate, "ns_per_robot_step": 1e9 / rate,
                     "peak_rss_mib": 100.0}}
-        for v, rate in (("rc_truck", 4e6), ("mixed", 3.0e6), ("uav", 2.6e6))
+        for v, n, rate in (("rc_truck", 100_000, 4e6), ("mixed", 100_000, 3.0e6),
+                           ("uav", 100_000, 2.6e6), ("rc_truck", 1_000_000, 3.4e6))
     ]  # fmt: skip
     t = bench_run.targets(fake, {})
     assert t["rc_truck_1e5_robot_steps_per_s"]["met"]
     assert not t["mixed_1e5_over_rc_truck"]["met"]  # 0.75 < 0.8
     assert t["uav_3d_1e5_robot_steps_per_s"]["met"]
     assert not t["rc_truck_1e5_simd_goal"]["met"]  # 4e6 < 1e7
+    assert not t["rc_truck_1e6_over_1e5_simd_goal"]["met"]  # 0.85 < 0.9
 
 
 def test_step_parts_and_transcendentals_report_positive_costs():

@@ -451,9 +451,35 @@ def test_threaded_driver_is_bitwise_the_serial_kernel():
         serial = loop.kernel_serial(*args)
         for workers in (1, 2, 3):
             par = threaded.run(args, workers)
-            assert par[3:] == serial[3:]
-            for p, q in zip(par[:3], serial[:3], strict=True):
+            assert par[3:5] == serial[3:5]
+            for p, q in zip(par[:3] + par[5:], serial[:3] + serial[5:], strict=True):
                 assert p.tobytes() == q.tobytes()
+
+
+@pytest.mark.kernel
+def test_the_order_robots_start_in_changes_no_bit():
+    """The kernels keep the robots in any order they are handed (``act``) until the first
+    cell list sorts them; :func:`compiled.advance` hands a large swarm the order its last
+    call ended in. Shuffled, reversed or the last call's order: the same bits, serial or
+    threaded, and a call from the hinted order returns what a fresh model's call returns."""
+    pos = np.random.default_rng(7).uniform(-60.0, 60.0, (compiled.ORDER_HINT_MIN + 200, 2))
+    sc = {**BASE, "swarm": {"vehicle": "rc_truck", "positions": pos.tolist()}}
+    model, s0 = setup_raw(sc, [])
+    args, _ = compiled.kernel_args(model, s0, 3)
+    ref = loop.kernel_serial(*args)
+    act = args[2]
+    rng = np.random.default_rng(1)
+    for order in (act[::-1].copy(), rng.permutation(act), ref[5]):
+        moved = (*args[:2], order, *args[3:])
+        for out in (loop.kernel_serial(*moved), threaded.run(moved, 2)):
+            assert out[3:5] == ref[3:5]
+            for p, q in zip(out[:3], ref[:3], strict=True):
+                assert p.tobytes() == q.tobytes()
+    first, _ = engine.advance(model, s0, 3)  # no hint yet: rows in ascending order
+    again, _ = engine.advance(model, s0, 3)  # starts from the order the first call ended in
+    fresh, _ = engine.advance(replace(model), s0, 3)  # a new model: no hint
+    assert again.x.tobytes() == first.x.tobytes() == fresh.x.tobytes()
+    assert compiled._static(replace(model)).order is None
 
 
 @given(

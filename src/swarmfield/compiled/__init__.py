@@ -29,6 +29,9 @@ from swarmfield.reference import FixedReference
 
 #: Live robots from which a step runs on ``numba.get_num_threads()`` threads.
 PARALLEL_MIN = 8192
+#: Live robots from which a call starts from the order the last call ended in (see
+#: :meth:`_Static.order_for`).
+ORDER_HINT_MIN = 1024
 
 __all__ = ["PARALLEL_MIN", "advance", "kernel_args", "terms"]
 
@@ -43,6 +46,18 @@ class _Static:
         self.fixed = type(model.reference) is FixedReference
         self.ref: np.ndarray | None = None
         self.has_attract = False  # (fixed reference) whether it has an attractive point
+        self.order: np.ndarray | None = None  # the live rows as the last call ended
+
+    def order_for(self, act: np.ndarray, alive: np.ndarray) -> np.ndarray:
+        """The live rows ``act`` in the order the last call of this model ended in, where it
+        holds the same rows (else ``act``). The step sorts the robots into the cell list's
+        order, which depends on the positions and rows alone: starting from the order it
+        ended in, the first sort of a call finds them almost in place instead of in row
+        order (scattered over the swarm), which at 10⁶ robots cost more than a step."""
+        order = self.order
+        if order is not None and order.size == act.size and alive[order].all():
+            return order  # as many rows, each alive, none twice: the same rows
+        return act
 
     def sensing_for(self, model: Any, sp: Any) -> np.ndarray:
         """The sensing table of ``model`` (built once)."""
@@ -113,11 +128,18 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     args, distances = kernel_args(model, state, n)
     if model.sensing is not None:
         return _advance_sensed(model, state, args, distances)
-    workers = threads() if args[2].size >= PARALLEL_MIN else 1
+    st = _static(model)
+    act = args[2]
+    hinted = act.size >= ORDER_HINT_MIN
+    if hinted:
+        args = (*args[:2], st.order_for(act, args[1]), *args[3:])
+    workers = threads() if act.size >= PARALLEL_MIN else 1
     if workers > 1:
-        x, nearest, clearance, done, status = threaded.run(args, workers)
+        x, nearest, clearance, done, status, order = threaded.run(args, workers)
     else:
-        x, nearest, clearance, done, status = loop.kernel_serial(*args)
+        x, nearest, clearance, done, status, order = loop.kernel_serial(*args)
+    if hinted:
+        st.order = order
     if status == loop.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
     _lost_clearance(args, clearance)

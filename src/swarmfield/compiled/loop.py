@@ -112,12 +112,16 @@ def _commit(ws, ids, grp):
 def kernel_serial(x0, alive, act, group, n, R, tb):
     """Advance the state x0 (N, k) by up to n steps on one thread.
 
-    ``act`` holds the rows of the live robots, ``group`` (N,) every robot's group, ``R`` the
-    reference per step (K, 10) with K = 1 for a fixed reference, ``tb`` the
-    :class:`~swarmfield.compiled.plan.Tables`. Returns (x, nearest, clearance, done, status):
-    the state after ``done`` steps, the diagnostics of the last step's command, and
-    STATUS_OK, STATUS_NONFINITE (the last step made a live row non-finite; stopped there) or
-    STATUS_BAD_POSITION (a live position not finite or beyond MAX_COORD; no step taken).
+    ``act`` holds the rows of the live robots, in any order (the order the robots are kept in
+    until the first cell list sorts them: the results do not depend on it, the time does),
+    ``group`` (N,) every robot's group, ``R`` the reference per step (K, 10) with K = 1 for a
+    fixed reference, ``tb`` the :class:`~swarmfield.compiled.plan.Tables`. Returns (x,
+    nearest, clearance, done, status, order): the state after ``done`` steps, the diagnostics
+    of the last step's command, STATUS_OK, STATUS_NONFINITE (the last step made a live row
+    non-finite; stopped there) or STATUS_BAD_POSITION (a live position not finite or beyond
+    MAX_COORD; no step taken), and the live rows in the order they were kept in at the end
+    (the last cell list's canonical order: as ``act`` of the next call, it spares that call's
+    first sort most of its work).
     """
     m = act.size
     X, ids, grp = _gather(x0, act, group)
@@ -140,7 +144,7 @@ def kernel_serial(x0, alive, act, group, n, R, tb):
             status = STATUS_NONFINITE
             break
     x, near_all, clear_all = _scatter(x0, alive, X, ids, near, clear, tb)
-    return x, near_all, clear_all, done, status
+    return x, near_all, clear_all, done, status, ids
 
 
 @driver

@@ -9,8 +9,9 @@ measurable; within a step the compiled parts (:mod:`.loop`) release the GIL and 
    equal numbers of robots, then the odd ones; hashed layout, chunks of robots;
 3. :func:`loop.rows`: the command and vehicle step, robots split into work items.
 
-The split of the work is fixed by the problem size alone and every item writes disjoint rows,
-so the result is bitwise that of :func:`loop.kernel_serial`, whatever the number of threads.
+Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
+positions and rows alone, so the result is bitwise that of :func:`loop.kernel_serial`, whatever
+the number of threads or the split of the work (which follows where the robots are).
 """
 
 from __future__ import annotations
@@ -107,4 +108,4 @@ def run(args: tuple, workers: int) -> tuple:
                 status = loop.STATUS_NONFINITE
                 break
     x, near_all, clear_all = loop.scatter(x0, alive, X, ids, near, clear, tb)
-    return x, near_all, clear_all, done, status
+    return x, near_all, clear_all, done, status, ids
