@@ -411,6 +411,92 @@ def case_big_scenario(spec: dict) -> dict:
     }
 
 
+def case_neighbour_list(spec: dict) -> dict:
+    """What a Verlet list (a skin s kept over several steps, :mod:`verlet`) would save the
+    serial step of N rc_trucks: the cell build and sweep as the step runs them, against the
+    list's sweep, its rebuild (the cell build at r_c + s and the listing), and how often the
+    rebuild comes (every K steps: K = (s/2) / the largest distance a robot moved in a step,
+    measured over the first ``steps`` steps from the scenario's start)."""
+    import numba
+
+    from swarmfield import compiled
+    from swarmfield.compiled import loop
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    n, steps = spec.get("n", 100_000), spec.get("steps", 20)
+    sim = Simulation(swarm_scenario(n, "rc_truck"))
+    s0 = sim.state
+    s1, _ = engine.advance(sim.model, s0, steps)
+    moved = np.hypot(*(s1.positions - s0.positions).T).max() / steps  # ft per step, at most
+    args, _ = compiled.kernel_args(sim.model, s1, 1)
+    x0, alive, act, group, _, ref, tb = args
+    X, ids, grp = loop.gather(x0, act, group)
+    ws = loop.new_workspace(X.shape[0])
+    loop.build(X, ids, grp, tb, ws)
+    o = ws.order.copy()
+    X, ids, grp = np.ascontiguousarray(X[o]), ids[o].copy(), grp[o].copy()
+    reps = spec.get("repeats", 5)
+    t_build = _timed(lambda: loop.build(X, ids, grp, tb, ws), reps)[0]
+    t_cells = _timed(lambda: loop.neighbours(X, ids, grp, tb, ws), reps)[0]
+    loop.neighbours(X, ids, grp, tb, ws)
+    want = (np.empty_like(ws.acc),)
+    want[0][ws.sid] = ws.acc  # by row
+    ns = 1e9 / n
+    out: dict = {
+        "n": n,
+        "largest_move_per_step_ft": moved,
+        "cell_build_ns": t_build * ns,
+        "cell_build_and_sweep_ns": t_cells * ns,
+        "skins": {},
+    }
+    for skin in spec.get("skins", [0.5, 1.0, 1.5, 2.0]):
+        out["skins"][str(skin)] = _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps)
+    numba.set_num_threads(threads)
+    return out
+
+
+def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
+    """:func:`case_neighbour_list` for one skin s (ft)."""
+    import verlet
+
+    n = X.shape[0]
+    ns = 1e9 / n
+    side = tb.rc + skin
+    _, dense, nx, ny, _, _ = verlet.build_cells(X, ids, grp, side, ws)
+    if not dense:
+        raise ValueError("the neighbour-list probe needs the dense cell layout")
+    start = np.empty(n + 1, dtype=np.int64)
+    partner = np.empty(40 * n, dtype=np.int64)
+
+    def rebuild():
+        verlet.build_cells(X, ids, grp, side, ws)
+        return verlet.build_list(nx, ny, side * side, ws, start, partner)
+
+    listed = rebuild()
+    Y = ws.sp[:, :2].copy()  # the positions in the list's canonical order
+
+    def step():
+        verlet.refresh(Y, ws)
+        verlet.list_sweep(tb.avoid, tb.rc * tb.rc, ws, start, partner)
+
+    t_rebuild = _timed(rebuild, reps)[0]
+    step()
+    got = np.empty_like(want[0])
+    got[ws.sid] = ws.acc  # by row, to compare with the cell sweep's sums
+    t_step = _timed(step, reps)[0]
+    every = max(1.0, 0.5 * skin / moved) if moved > 0 else math.inf
+    return {
+        "listed_pairs_per_robot": listed / n,
+        "list_sweep_ns": t_step * ns,
+        "rebuild_ns": t_rebuild * ns,
+        "rebuild_every_steps": every,
+        "list_ns_per_step": (t_step + t_rebuild / every) * ns,
+        "saved_ns_per_step": (t_cells - t_step - t_rebuild / every) * ns,
+        "largest_difference_from_the_cell_sweep": float(np.abs(got - want[0])[:, :3].max()),
+    }
+
+
 def case_first_call(spec: dict) -> dict:
     """First step of paper-circle, then the threaded driver's first call (the caller points
     NUMBA_CACHE_DIR at an empty directory for a cold cache; ``startup_s`` holds the imports)."""
@@ -444,6 +530,7 @@ CASES = {
     "transcendentals": case_transcendentals,
     "vectorisation": case_vectorisation,
     "first_call": case_first_call,
+    "neighbour_list": case_neighbour_list,
 }
 
 

@@ -92,6 +92,18 @@ def test_step_parts_and_transcendentals_report_positive_costs():
     assert all(v > 0 for v in t.values())
 
 
+def test_the_neighbour_list_probe_sums_what_the_cell_sweep_sums():
+    """The Verlet-list probe (benchmarks/verlet.py) is only a fair estimate if its sweep finds
+    every pair the cell sweep finds: the same sums up to the order of the additions."""
+    r = cases.case_neighbour_list({"n": 3000, "steps": 3, "skins": [0.0, 1.0], "repeats": 1})
+    assert r["largest_move_per_step_ft"] > 0
+    for skin, s in r["skins"].items():
+        assert s["largest_difference_from_the_cell_sweep"] < 1e-12, (skin, s)
+        assert s["listed_pairs_per_robot"] > 5  # spawned for ~10 pairs per robot within r_c
+        assert s["list_sweep_ns"] > 0 and s["rebuild_ns"] > 0
+    assert r["skins"]["1.0"]["listed_pairs_per_robot"] > r["skins"]["0.0"]["listed_pairs_per_robot"]
+
+
 def test_the_hot_loops_vectorise(tmp_path):
     """The per-robot pass and the pair terms compile to instructions on vectors of doubles,
     with no transcendental function called one value at a time (read from the optimised LLVM
