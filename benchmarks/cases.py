@@ -346,15 +346,15 @@ def case_vectorisation(spec: dict) -> dict:
     import re
 
     from swarmfield.compiled import lanes
-    from swarmfield.neighbors import cells
+    from swarmfield.neighbors import cells, sweep
 
     sim = Simulation(swarm_scenario(spec.get("n", 1000), "rc_truck"))
     engine.advance(replace(sim.model, backend="numba"), sim.state, 1)
     out: dict = {}
     hot = {
         "lanes.batch (per-robot pass: eq. 15/16, the truck)": lanes.batch,
-        "cells._flush (pair terms of eq. 11, then their sums)": cells._flush,
-        "cells.dense_layer (pair screening)": cells.dense_layer,
+        "sweep._flush (pair terms of eq. 11, then their sums)": sweep._flush,
+        "sweep.dense_layer (pair screening)": sweep.dense_layer,
         "cells.build (cell list)": cells.build,
     }
     for name, fn in hot.items():

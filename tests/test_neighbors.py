@@ -35,7 +35,7 @@ from swarmfield.fields.avoidance import (
     cutoff_radius,
     truncation_bound,
 )
-from swarmfield.neighbors import cells
+from swarmfield.neighbors import cells, sweep
 from swarmfield.simulation import Simulation
 
 P = AvoidanceParams()  # Table I, circling column: α = 8, ω = 0.005; D = 6 ft; tol 1e-9
@@ -409,7 +409,7 @@ def _probe_sums(p, tab, records):
     ok, dense, nx, ny, nz, mask = _build(np.ascontiguousarray(p), p.shape[1], np.arange(m),
                                               tab, rc, ws)  # fmt: skip
     assert ok
-    cells.sweep(_probe_term, _probe_lane, table(AVOIDANCE_DTYPE, records), dense, p.shape[1] == 3,
+    sweep.sweep(_probe_term, _probe_lane, table(AVOIDANCE_DTYPE, records), dense, p.shape[1] == 3,
                 nx, ny, nz, mask, rc * rc, ws)  # fmt: skip
     return ws.acc[:, 0].copy()
 
@@ -604,7 +604,7 @@ def test_buffered_sweep_adds_as_the_pair_by_pair_sweep():
                                              np.zeros(m, dtype=np.int64), rc, ws)  # fmt: skip
         assert ok and dense
         if buffered:
-            cells.sweep(avoidance_pair_eq11, avoidance_lane_eq11, tab, dense, False, nx, ny, nz,
+            sweep.sweep(avoidance_pair_eq11, avoidance_lane_eq11, tab, dense, False, nx, ny, nz,
                         mask, rc * rc, ws)  # fmt: skip
         else:
             _pair_by_pair_2d(avoidance_pair_eq11, tab, nx, ny, rc * rc, ws)

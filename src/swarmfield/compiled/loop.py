@@ -1,6 +1,7 @@
 """The fused step: command (eq. 15/16) and vehicle update of every robot, in compiled code.
 
-Per step: the cell list (:mod:`swarmfield.neighbors.cells`, with the avoidance evaluators
+Per step: the cell list (:mod:`swarmfield.neighbors.cells`, swept by
+:mod:`swarmfield.neighbors.sweep` with the avoidance evaluators
 :func:`~swarmfield.fields.avoidance.avoidance_pair_eq11` and its lane form
 :func:`~swarmfield.fields.avoidance.avoidance_lane_eq11`) gives each live robot its
 robot–robot sum; one pass over the robots (:func:`.lanes.rows_part`, in batches of one
@@ -34,7 +35,7 @@ from swarmfield._jit import driver, inline, stage
 from swarmfield.compiled import lanes
 from swarmfield.fields import avoidance as av
 from swarmfield.fields.command import command_terms_eq15_16, reference_at
-from swarmfield.neighbors import cells
+from swarmfield.neighbors import cells, sweep
 from swarmfield.vehicles.base import load_row
 
 STATUS_OK, STATUS_NONFINITE, STATUS_BAD_POSITION = 0, 1, 2
@@ -54,7 +55,7 @@ def neighbours(X, ids, tab, tb, ws):
     side = cells.cell_side(tb.rc, ids.size)
     ok, dense, nx, ny, nz, mask = cells.build(X, dim, ids, tab, side, ws)
     if ok and ids.size >= 2:
-        cells.sweep(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, dense, dim == 3, nx,
+        sweep.sweep(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, dense, dim == 3, nx,
                     ny, nz, mask, tb.rc * tb.rc, ws)  # fmt: skip
     return ok
 
@@ -220,14 +221,14 @@ def build(X, ids, grp, tb, ws):
 @driver
 def dense_part(phase, t0, t1, nx, ny, nz, tb, ws):
     """Threaded driver, part 2 (dense layout): layers 2t + phase, t0 ≤ t < t1."""
-    cells.dense_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
+    sweep.dense_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
                        tb.dim == 3, nx, ny, nz, tb.rc * tb.rc, ws)  # fmt: skip
 
 
 @driver
 def hashed_part(c0, c1, mask, tb, ws):
     """Threaded driver, part 2 (hashed layout): chunks c0 ≤ c < c1."""
-    cells.hashed_chunks(av.avoidance_pair_eq11, tb.avoid, c0, c1, tb.dim == 3, mask,
+    sweep.hashed_chunks(av.avoidance_pair_eq11, tb.avoid, c0, c1, tb.dim == 3, mask,
                         tb.rc * tb.rc, ws)  # fmt: skip
 
 

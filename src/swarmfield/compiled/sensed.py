@@ -10,7 +10,7 @@ avoidance pair term of eq. (11)); what changes is what a robot knows (see
 2. a cell list over the broadcast positions gives each robot the broadcasts within
    ``range`` (+ a slack for its own motion since): for each one not lost, the avoidance term
    on the offset from its own position now, and the differences of the estimates
-   (:func:`swarmfield.neighbors.cells.full_shell`, one ordered pair at a time);
+   (:func:`swarmfield.neighbors.sweep.full_shell`, one ordered pair at a time);
 3. a second cell list over the true positions measures the nearest neighbour (diagnostics
    only: what a robot did not hear can still be close);
 4. each robot forms its command around the reference it knows (the leader and, with a shared
@@ -33,7 +33,7 @@ from swarmfield._jit import driver, inline, scalar
 from swarmfield.compiled.loop import _commit, _gather, _scatter
 from swarmfield.fields import avoidance as av
 from swarmfield.fields.command import command_eq15_16, reference_at
-from swarmfield.neighbors import cells
+from swarmfield.neighbors import cells, sweep
 from swarmfield.sensing.consensus import consensus_step
 from swarmfield.sensing.rng import counter_normal, counter_uniform
 from swarmfield.vehicles.base import load_row, store_row
@@ -180,10 +180,10 @@ def kernel_sensed(x0, alive, act, group, n, R, tb, sn, E0, H0, EH0, step0, leade
             status = STATUS_BAD_POSITION
             break
         ctx = (own, sent, E, EH[slot], tb.avoid, sn, max(t_send, 0))
-        cells.full_shell(_here.heard, ctx, dense, 0, m, three, nx, ny, nz, mask, rc * rc, ws, out)
+        sweep.full_shell(_here.heard, ctx, dense, 0, m, three, nx, ny, nz, mask, rc * rc, ws, out)
         if tb.avoid_on:
             ok2, d2, mx, my, mz, mk = cells.build(X, dim, ids, grp, tb.rc, wt)
-            cells.sweep(_here.nothing, _here.nothing_lane, tb.avoid, d2, three, mx, my, mz, mk,
+            sweep.sweep(_here.nothing, _here.nothing_lane, tb.avoid, d2, three, mx, my, mz, mk,
                         tb.rc * tb.rc, wt)  # fmt: skip
             for v in range(m):
                 near_row[wt.sid[v]] = fm.sqrt(wt.acc[v, 3])

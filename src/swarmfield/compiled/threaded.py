@@ -22,7 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from swarmfield.compiled import loop
-from swarmfield.neighbors import cells
+from swarmfield.neighbors import sweep
 
 #: Work items per worker thread and part of a step (several, for load balance).
 ITEMS_PER_WORKER = 2
@@ -65,7 +65,7 @@ def run(args: tuple, workers: int) -> tuple:
     clear = np.full(m, math.inf)
     items = workers * ITEMS_PER_WORKER
     robot_items = _splits(m, items)
-    chunk_items = _splits(int(cells.chunk_tasks(m)), items)
+    chunk_items = _splits(int(sweep.chunk_tasks(m)), items)
     done = 0
     status = loop.STATUS_OK
 

@@ -30,7 +30,7 @@ from swarmfield import _math as fm
 from swarmfield._jit import driver, inline, record, scalar, table
 from swarmfield.fields.limiting import s_avoid, s_avoid_eq9, s_avoid_ratio_eq9
 from swarmfield.fields.normal import as_rows, symmetric_gradient_eq8, symmetric_normal_eq7, unit3
-from swarmfield.neighbors import cells
+from swarmfield.neighbors import cells, sweep
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -230,7 +230,7 @@ def avoidance_pair_eq11(dx, dy, dz, r2, id_a, id_b, A):
     (ρ < COINCIDENT_RHO) have no direction: they get :func:`coincident_direction` with the
     magnitude S(0)·g(0) (zero for "gradient": the printed "zero at contact"); every other
     pair :func:`avoidance_lane_eq11`. The pair evaluator of the cell list
-    (:mod:`swarmfield.neighbors.cells`).
+    (:mod:`swarmfield.neighbors.sweep`).
     """
     tx, ty, tz, ok = avoidance_lane_eq11(dx, dy, dz, r2, A)
     if ok:
@@ -471,7 +471,7 @@ def _robot_sums(p, ids, table, tab, exact, rc, out, nearest):
         rc = math.inf
     ok, dense, nx, ny, nz, mask = cells.build(X, dim, ids, tab, rc, ws)
     if ok:
-        cells.sweep(_here.avoidance_pair_eq11, _here.avoidance_lane_eq11, table, dense, dim == 3,
+        sweep.sweep(_here.avoidance_pair_eq11, _here.avoidance_lane_eq11, table, dense, dim == 3,
                     nx, ny, nz, mask, rc * rc, ws)  # fmt: skip
     if not ok:
         return False
