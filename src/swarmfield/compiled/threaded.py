@@ -2,9 +2,11 @@
 
 For a large swarm one step costs milliseconds, so a Python loop over the steps costs nothing
 measurable; within a step the compiled parts (:mod:`.loop`) release the GIL and run on
-``workers`` threads:
+``workers`` threads: the calling thread and ``workers − 1`` pool threads, each taking the
+next work item of a part when it finishes one (:func:`_share`):
 
-1. :func:`loop.build` (one work item): the cell list and the canonical order;
+1. :func:`loop.build` (one work item, on the calling thread): the cell list and the
+   canonical order;
 2. the neighbour sweep: dense layout, the even cell layers split into work items of nearly
    equal numbers of robots, then the odd ones; hashed layout, chunks of robots;
 3. :func:`loop.rows`: the command and vehicle step, robots split into work items.
@@ -16,6 +18,7 @@ the number of threads or the split of the work (which follows where the robots a
 
 from __future__ import annotations
 
+import itertools
 import math
 from concurrent.futures import ThreadPoolExecutor
 
@@ -54,6 +57,25 @@ def _layer_splits(
     return [(bounds[j], bounds[j + 1]) for j in range(len(bounds) - 1) if bounds[j + 1] > bounds[j]]
 
 
+def _share(pool: ThreadPoolExecutor, helpers: int, fn, argsets: list[tuple]) -> list:
+    """``fn(*a)`` for each ``a`` of ``argsets``, on the calling thread and up to ``helpers``
+    pool threads, each taking the next item when it finishes one; the results in the order of
+    ``argsets``. The calling thread works instead of waiting: a step's parts are a few
+    milliseconds at 10⁴ robots, and each wake-up of a pool thread costs tens of µs."""
+    results: list = [None] * len(argsets)
+    todo = itertools.count()
+
+    def work() -> None:
+        while (i := next(todo)) < len(argsets):  # next() on a count is atomic under the GIL
+            results[i] = fn(*argsets[i])
+
+    jobs = [pool.submit(work) for _ in range(min(helpers, len(argsets) - 1))]
+    work()
+    for j in jobs:
+        j.result()
+    return results
+
+
 def run(args: tuple, workers: int) -> tuple:
     """:func:`loop.kernel_serial` (same arguments, same result) on ``workers`` threads."""
     x0, alive, act, group, n, ref, tb = args
@@ -69,14 +91,11 @@ def run(args: tuple, workers: int) -> tuple:
     done = 0
     status = loop.STATUS_OK
 
-    def wait(jobs):
-        jobs = list(jobs)  # submit them all before waiting for any
-        return [j.result() for j in jobs]
-
-    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="swarmfield") as pool:
+    helpers = max(workers - 1, 1)
+    with ThreadPoolExecutor(max_workers=helpers, thread_name_prefix="swarmfield") as pool:
         for s in range(n):
             k = s if ref.shape[0] > 1 else 0
-            ok, dense, nx, ny, nz, mask = pool.submit(loop.build, X, ids, grp, tb, ws).result()
+            ok, dense, nx, ny, nz, mask = loop.build(X, ids, grp, tb, ws)  # one work item
             if not ok:
                 status = loop.STATUS_BAD_POSITION
                 break
@@ -86,21 +105,16 @@ def run(args: tuple, workers: int) -> tuple:
                     layers = nz if three else ny
                     per_layer = nx * ny if three else nx
                     for phase in (0, 1):
-                        wait(
-                            pool.submit(loop.dense_part, phase, t0, t1, nx, ny, nz, tb, ws)
-                            for t0, t1 in _layer_splits(ws.starts, per_layer, layers, phase, items)
-                        )
+                        parts = _layer_splits(ws.starts, per_layer, layers, phase, items)
+                        jobs = [(phase, t0, t1, nx, ny, nz, tb, ws) for t0, t1 in parts]
+                        _share(pool, helpers, loop.dense_part, jobs)
                 else:
-                    wait(
-                        pool.submit(loop.hashed_part, c0, c1, mask, tb, ws)
-                        for c0, c1 in chunk_items
-                    )
+                    _share(pool, helpers, loop.hashed_part,
+                           [(c0, c1, mask, tb, ws) for c0, c1 in chunk_items])  # fmt: skip
             bad = sum(
-                wait(
-                    pool.submit(loop.rows, lo, hi, X, ws, ref, k, tb, XN, near, clear)
-                    for lo, hi in robot_items
-                )
-            )
+                _share(pool, helpers, loop.rows,
+                       [(lo, hi, X, ws, ref, k, tb, XN, near, clear) for lo, hi in robot_items])
+            )  # fmt: skip
             X, XN = XN, X
             loop.commit(ws, ids, grp)
             done += 1
