@@ -480,6 +480,9 @@ def test_the_order_robots_start_in_changes_no_bit():
     fresh, _ = engine.advance(replace(model), s0, 3)  # a new model: no hint
     assert again.x.tobytes() == first.x.tobytes() == fresh.x.tobytes()
     assert compiled._static(replace(model)).order is None
+    st = compiled._static(model)
+    st.order = np.arange(act.size) + 5  # rows past a smaller state's end: not a hint for it
+    assert st.order_for(np.arange(act.size), np.ones(act.size, dtype=bool)) is not st.order
 
 
 @given(

@@ -55,7 +55,12 @@ class _Static:
         ended in, the first sort of a call finds them almost in place instead of in row
         order (scattered over the swarm), which at 10⁶ robots cost more than a step."""
         order = self.order
-        if order is not None and order.size == act.size and alive[order].all():
+        if (
+            order is not None
+            and order.size == act.size
+            and order.max(initial=-1) < alive.size
+            and alive[order].all()
+        ):
             return order  # as many rows, each alive, none twice: the same rows
         return act
 
