@@ -62,7 +62,7 @@ def neighbours(X, ids, tab, tb, ws):
 
 @stage
 def _gather(x0, act, group):
-    """The live rows of x0 in ascending row order: X (m, k), their rows and groups."""
+    """The live rows of x0 in the order of ``act``: X (m, k), their rows and groups."""
     m = act.size
     X = np.empty((m, x0.shape[1]))
     grp = np.empty(m, dtype=np.int64)
