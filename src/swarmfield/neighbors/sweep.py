@@ -411,8 +411,8 @@ def full_shell(visit, ctx, dense, t0, t1, three, nx, ny, nz, mask, rc2, ws, out)
 
 @inline
 def sweep(term, lane, table, dense, three, nx, ny, nz, mask, rc2, ws):
-    """Every pair term into the accumulator on one thread (after :func:`build`): dense phase 0
-    then phase 1, as the threaded drivers run them, or all hashed chunks."""
+    """Every pair term into the accumulator on one thread (after :func:`.cells.build`): dense
+    phase 0 then phase 1, as the threaded drivers run them, or all hashed chunks."""
     m = ws.sp.shape[0]
     if dense:
         layers = nz if three else ny
