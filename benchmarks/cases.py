@@ -7,6 +7,7 @@ Prints one JSON line: the spec's measurements plus the process's peak resident m
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -217,32 +218,50 @@ def case_step_parts(spec: dict) -> dict:
     canonical order (as inside the fused loop): the cell build, the pair sweep (eq. 9–11 for
     each pair within r_c), the per-robot pass (eq. 15/16 and the vehicle, eq. 17–27); the
     pairs per robot; and the bytes of the arrays one step reads and writes per robot."""
+    with _one_thread():
+        return _step_parts(spec)
+
+
+@contextlib.contextmanager
+def _one_thread():
+    """numba on one thread inside the block (its setting restored after)."""
     import numba
 
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        return _step_parts(spec)
+        yield
     finally:
         numba.set_num_threads(threads)
 
 
-def _step_parts(spec: dict) -> dict:
-    from scipy.spatial import cKDTree
-
+def _in_cell_order(model, state) -> tuple:
+    """The fused step's arguments for one step from ``state`` and its live robots gathered and
+    sorted into the cell list's canonical order, as inside the fused loop: (args, X, ids,
+    grp, ws), ws a workspace built over them."""
     from swarmfield import compiled
     from swarmfield.compiled import loop
 
-    n = spec["n"]
-    sim = Simulation(swarm_scenario(n, "rc_truck"))
-    s1, _ = engine.advance(sim.model, sim.state, 3)
-    args, _ = compiled.kernel_args(sim.model, s1, 1)
-    x0, alive, act, group, _, ref, tb = args
+    args, _ = compiled.kernel_args(model, state, 1)
+    x0, _, act, group, _, _, tb = args
     X, ids, grp = loop.gather(x0, act, group)
     ws = loop.new_workspace(X.shape[0])
     loop.build(X, ids, grp, tb, ws)
     o = ws.order.copy()
     X, ids, grp = np.ascontiguousarray(X[o]), ids[o].copy(), grp[o].copy()
+    return args, X, ids, grp, ws
+
+
+def _step_parts(spec: dict) -> dict:
+    from scipy.spatial import cKDTree
+
+    from swarmfield.compiled import loop
+
+    n = spec["n"]
+    sim = Simulation(swarm_scenario(n, "rc_truck"))
+    s1, _ = engine.advance(sim.model, sim.state, 3)
+    args, X, ids, grp, ws = _in_cell_order(sim.model, s1)
+    ref, tb = args[5], args[6]
     XN, near, clear = np.empty_like(X), np.empty(n), np.empty(n)
 
     def build():
@@ -417,31 +436,26 @@ def case_neighbour_list(spec: dict) -> dict:
     list's sweep, its rebuild (the cell build at r_c + s and the listing), and how often the
     rebuild comes (every K steps: K = (s/2) / the largest distance a robot moved in a step,
     measured over the first ``steps`` steps from the scenario's start)."""
-    import numba
+    with _one_thread():
+        return _neighbour_list(spec)
 
-    from swarmfield import compiled
+
+def _neighbour_list(spec: dict) -> dict:
     from swarmfield.compiled import loop
 
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
     n, steps = spec.get("n", 100_000), spec.get("steps", 20)
     sim = Simulation(swarm_scenario(n, "rc_truck"))
     s0 = sim.state
     s1, _ = engine.advance(sim.model, s0, steps)
     moved = np.hypot(*(s1.positions - s0.positions).T).max() / steps  # ft per step, at most
-    args, _ = compiled.kernel_args(sim.model, s1, 1)
-    x0, alive, act, group, _, ref, tb = args
-    X, ids, grp = loop.gather(x0, act, group)
-    ws = loop.new_workspace(X.shape[0])
-    loop.build(X, ids, grp, tb, ws)
-    o = ws.order.copy()
-    X, ids, grp = np.ascontiguousarray(X[o]), ids[o].copy(), grp[o].copy()
+    args, X, ids, grp, ws = _in_cell_order(sim.model, s1)
+    tb = args[6]
     reps = spec.get("repeats", 5)
     t_build = _timed(lambda: loop.build(X, ids, grp, tb, ws), reps)[0]
     t_cells = _timed(lambda: loop.neighbours(X, ids, grp, tb, ws), reps)[0]
     loop.neighbours(X, ids, grp, tb, ws)
-    want = (np.empty_like(ws.acc),)
-    want[0][ws.sid] = ws.acc  # by row
+    want = np.empty_like(ws.acc)
+    want[ws.sid] = ws.acc  # the cell sweep's sums, by row
     ns = 1e9 / n
     out: dict = {
         "n": n,
@@ -452,7 +466,6 @@ def case_neighbour_list(spec: dict) -> dict:
     }
     for skin in spec.get("skins", [0.5, 1.0, 1.5, 2.0]):
         out["skins"][str(skin)] = _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps)
-    numba.set_num_threads(threads)
     return out
 
 
@@ -482,7 +495,7 @@ def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
 
     t_rebuild = _timed(rebuild, reps)[0]
     step()
-    got = np.empty_like(want[0])
+    got = np.empty_like(want)
     got[ws.sid] = ws.acc  # by row, to compare with the cell sweep's sums
     t_step = _timed(step, reps)[0]
     every = max(1.0, 0.5 * skin / moved) if moved > 0 else math.inf
@@ -493,7 +506,7 @@ def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
         "rebuild_every_steps": every,
         "list_ns_per_step": (t_step + t_rebuild / every) * ns,
         "saved_ns_per_step": (t_cells - t_step - t_rebuild / every) * ns,
-        "largest_difference_from_the_cell_sweep": float(np.abs(got - want[0])[:, :3].max()),
+        "largest_difference_from_the_cell_sweep": float(np.abs(got - want)[:, :3].max()),
     }
 
 
