@@ -456,6 +456,48 @@ def test_threaded_driver_is_bitwise_the_serial_kernel():
                 assert p.tobytes() == q.tobytes()
 
 
+def test_work_is_shared_by_no_more_threads_than_asked():
+    """``threaded._share`` runs every item once, in order of the results, on the calling
+    thread and at most ``helpers`` pool threads (none for one worker)."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    for helpers in (0, 1, 3):
+        seen: set[int] = set()
+        with ThreadPoolExecutor(max_workers=max(helpers, 1)) as pool:
+
+            def work(i, seen=seen):
+                seen.add(threading.get_ident())
+                threading.Event().wait(0.002)  # long enough for the pool threads to join in
+                return i * i
+
+            out = threaded._share(pool, helpers, work, [(i,) for i in range(12)])
+        assert out == [i * i for i in range(12)]
+        assert len(seen) <= 1 + helpers
+        if helpers == 0:
+            assert seen == {threading.get_ident()}
+
+
+@pytest.mark.kernel
+def test_the_threaded_driver_uses_as_many_threads_as_asked(monkeypatch):
+    """``threaded.run(args, w)`` shares each part among the calling thread and w − 1 pool
+    threads: one worker is the calling thread alone."""
+    model, s0 = setup("point-cw-radial-euclidean-heading")
+    args, _ = compiled.kernel_args(model, s0, 2)
+    asked = []
+    real = threaded._share
+
+    def spy(pool, helpers, fn, argsets):
+        asked.append(helpers)
+        return real(pool, helpers, fn, argsets)
+
+    monkeypatch.setattr(threaded, "_share", spy)
+    for workers in (1, 2, 3):
+        asked.clear()
+        threaded.run(args, workers)
+        assert asked and set(asked) == {workers - 1}, (workers, asked)
+
+
 @pytest.mark.kernel
 def test_the_order_robots_start_in_changes_no_bit():
     """The kernels keep the robots in any order they are handed (``act``) until the first

@@ -91,8 +91,8 @@ def run(args: tuple, workers: int) -> tuple:
     done = 0
     status = loop.STATUS_OK
 
-    helpers = max(workers - 1, 1)
-    with ThreadPoolExecutor(max_workers=helpers, thread_name_prefix="swarmfield") as pool:
+    helpers = max(workers - 1, 0)  # pool threads besides the calling one
+    with ThreadPoolExecutor(max_workers=max(helpers, 1), thread_name_prefix="swarmfield") as pool:
         for s in range(n):
             k = s if ref.shape[0] > 1 else 0
             ok, dense, nx, ny, nz, mask = loop.build(X, ids, grp, tb, ws)  # one work item
