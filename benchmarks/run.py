@@ -30,9 +30,9 @@ PYTHON = sys.executable
 CLI = str(Path(PYTHON).with_name("swarmfield"))
 
 FULL_N = [10, 1_000, 10_000, 100_000, 1_000_000]
-#: Steps in one call at least, for the fused step: a call's own cost (the robots gathered in
-#: row order and sorted once, the state copied back; ≈ 1–2 steps' worth at 10⁶) is then a
-#: small share at every N, so the rates compare steps, not calls.
+#: Steps in one call at least, for the fused step: a call's own cost (the robots gathered and
+#: sorted once, the state copied back; ≈ 1–2 steps' worth at 10⁶) is then a small share at
+#: every N, so the rates compare steps, not calls.
 FUSED_MIN_STEPS = 20
 QUICK_N = [10, 1_000, 10_000]
 
