@@ -107,6 +107,8 @@ def case_scaling(spec: dict) -> dict:
     sim = Simulation(swarm_scenario(n, vehicle))
     backend = {"fused": "numba", "numpy": "numpy"}.get(impl, "numpy")
     model = replace(sim.model, backend=backend)
+    if "skin" in spec:  # engine.neighbour_skin (ft, or "auto"); 0: the cell list every step
+        model = replace(model, neighbour_skin=None if spec["skin"] == "auto" else spec["skin"])
     s0 = sim.state
     if impl in ("fused", "numpy"):
         engine.advance(model, s0, 1)  # warm-up: loads the compiled code
@@ -364,16 +366,21 @@ def case_vectorisation(spec: dict) -> dict:
     cache (``"cache": "cold"``): a function loaded from the cache has no IR to read."""
     import re
 
+    from swarmfield import compiled
     from swarmfield.compiled import lanes
-    from swarmfield.neighbors import cells, sweep
+    from swarmfield.neighbors import cells, sweep, verlet
 
     sim = Simulation(swarm_scenario(spec.get("n", 1000), "rc_truck"))
-    engine.advance(replace(sim.model, backend="numba"), sim.state, 1)
+    model = replace(sim.model, backend="numba")
+    engine.advance(model, sim.state, 1)
+    compiled.LIST_MIN = 1  # and the neighbour list's stages (the swarm is below LIST_MIN)
+    engine.advance(model, sim.state, 1)
     out: dict = {}
     hot = {
         "lanes.batch (per-robot pass: eq. 15/16, the truck)": lanes.batch,
-        "sweep._flush (pair terms of eq. 11, then their sums)": sweep._flush,
+        "sweep.flush (pair terms of eq. 11, then their sums)": sweep.flush,
         "sweep.dense_layer (pair screening)": sweep.dense_layer,
+        "verlet.list_layer (listed pair screening)": verlet.list_layer,
         "cells.build (cell list)": cells.build,
     }
     for name, fn in hot.items():

@@ -4,7 +4,7 @@ fused step's pair sweep: a probe for docs/performance.md, not part of the librar
 The list is built from the cell list of side r_c + s (:func:`swarmfield.neighbors.cells.build`):
 each robot's half-shell partners within r_c + s, in one CSR array. A step with the list
 screens only the listed pairs at r_c and sums them through the cell sweep's own buffered
-flush (``sweep._flush``), so the two sweeps differ only in where the candidates come from.
+flush (``sweep.flush``), so the two sweeps differ only in where the candidates come from.
 The list stays valid while no robot has moved s/2 (the standard criterion), so it is rebuilt
 every K = (s/2) / (largest distance a robot moves in a step) steps. 2D only.
 """
@@ -75,7 +75,7 @@ def list_sweep(table, rc2, ws, start, partner):
         while e0 < e1:
             f1 = min(e1, e0 + BUFFER)
             if n + BUFFER > PAIRS:
-                sweep._flush(av.avoidance_pair_eq11, av.avoidance_lane_eq11, table, P,
+                sweep.flush(av.avoidance_pair_eq11, av.avoidance_lane_eq11, table, P,
                              np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
                              False)  # fmt: skip
                 n = 0
@@ -89,7 +89,7 @@ def list_sweep(table, rc2, ws, start, partner):
                 pr2[n] = r2
                 n += r2 <= rc2
             e0 = f1
-    sweep._flush(av.avoidance_pair_eq11, av.avoidance_lane_eq11, table, P, np.int64(n), pa_,
+    sweep.flush(av.avoidance_pair_eq11, av.avoidance_lane_eq11, table, P, np.int64(n), pa_,
                  ps_, pr2, tq, sp, sid, stab, acc, carry, True)  # fmt: skip
 
 

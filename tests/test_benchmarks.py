@@ -126,7 +126,7 @@ def test_the_hot_loops_vectorise(tmp_path):
 
     # with AVX-512, 8 lanes of float64 (swarmfield._scratch.wide_vectors), else at least 2
     avx512 = "+avx512f" in binding.get_host_cpu_features().flatten().split(",")
-    for name in ("lanes.batch", "sweep._flush"):
+    for name in ("lanes.batch", "sweep.flush", "verlet.list_layer"):
         (fn,) = [v for k, v in result.items() if k.startswith(name)]
         assert fn["widest_vector"] >= (8 if avx512 else 2), (name, fn)
         assert fn["vector_double_instructions"] > 100, (name, fn)

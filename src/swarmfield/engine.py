@@ -17,6 +17,7 @@ term and per vehicle model: slower, the same equations); "numba" and "auto" run 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -99,6 +100,10 @@ class Model:
     groups: tuple[Group, ...] = ()
     #: What each robot perceives (:mod:`swarmfield.sensing`); None: everything, exactly.
     sensing: SensingParams | None = None
+    #: ``engine.neighbour_skin``: the skin (ft) of the fused step's neighbour list, kept over
+    #: steps for large swarms (:mod:`swarmfield.neighbors.verlet`); 0: none (the cell list
+    #: every step); None: :data:`swarmfield.compiled.AUTO_SKIN` × the cut-off.
+    neighbour_skin: float | None = None
 
     def __post_init__(self) -> None:
         if not self.groups:
@@ -114,6 +119,9 @@ class Model:
             raise ValueError(f"groups: formations of {sorted(dims)} dimensions in one model")
         if self.backend not in BACKENDS:
             raise ValueError(f"engine.backend = {self.backend!r}; allowed: {', '.join(BACKENDS)}")
+        skin = self.neighbour_skin
+        if skin is not None and not (0.0 <= skin < math.inf):
+            raise ValueError(f"engine.neighbour_skin = {skin!r}; allowed: finite ≥ 0 ft, or 'auto'")
         oc = np.asarray(self.obstacle_centers, dtype=np.float64).reshape(-1, self.dim)
         object.__setattr__(self, "obstacle_centers", oc)
         object.__setattr__(
@@ -202,6 +210,11 @@ class SwarmState:
     est: FloatArray | None = None
     history: FloatArray | None = None
     est_history: FloatArray | None = None
+    #: With the fused step's neighbour list (large swarms): each row's position (ft, z = 0 in
+    #: 2D) when the list was last built, and the list's radius (ft) in column 3, (N, 4); NaN
+    #: rows are in no list. Carried so that a run split into calls, or resumed from a
+    #: checkpoint, adds every robot's terms in the same order (:mod:`swarmfield.compiled`).
+    neighbour_ref: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.group is None:
@@ -346,11 +359,11 @@ def advance(model: Model, state: SwarmState, n: int) -> tuple[SwarmState, Diagno
         raise ValueError(f"n must be >= 1, got {n}")
     if model.backend == "numpy":
         return _advance_arrays(model, state, int(n))
-    x, done, nearest, clearance, dists, sensed = compiled.advance(model, state, int(n))
+    x, done, nearest, clearance, dists, sensed, nref = compiled.advance(model, state, int(n))
     est, hist, est_hist = sensed if sensed is not None else (None, None, None)
     new = SwarmState(
         state.step + done, state.ids, state.alive, x, state.next_id, state.group, state.dim,
-        est, hist, est_hist,
+        est, hist, est_hist, nref,
     )  # fmt: skip
     return new, _diagnostics(nearest, clearance, dists)
 
@@ -358,7 +371,7 @@ def advance(model: Model, state: SwarmState, n: int) -> tuple[SwarmState, Diagno
 def diagnose(model: Model, state: SwarmState) -> Diagnostics:
     """The :class:`Diagnostics` of the command at ``state`` (the step from it is computed by
     the fused step and not kept), so a run needs no other compiled code."""
-    _, _, nearest, clearance, dists, _ = compiled.advance(model, state, 1)
+    _, _, nearest, clearance, dists, _, _ = compiled.advance(model, state, 1)
     return _diagnostics(nearest, clearance, dists)
 
 

@@ -32,8 +32,13 @@ PARALLEL_MIN = 8192
 #: Live robots from which a call starts from the order the last call ended in (see
 #: :meth:`_Static.order_for`).
 ORDER_HINT_MIN = 1024
+#: Live robots from which the step keeps a neighbour list over several steps (a Verlet list,
+#: :mod:`swarmfield.neighbors.verlet`) instead of sorting the robots into cells each step.
+LIST_MIN = 4096
+#: The neighbour list's skin (ft) for ``engine.neighbour_skin = "auto"``, times the cut-off.
+AUTO_SKIN = 0.2
 
-__all__ = ["PARALLEL_MIN", "advance", "kernel_args", "terms"]
+__all__ = ["AUTO_SKIN", "LIST_MIN", "PARALLEL_MIN", "advance", "kernel_args", "skin_for", "terms"]
 
 
 class _Static:
@@ -113,15 +118,41 @@ def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
     return (x, alive, act, group, int(n), ref, tb), distances
 
 
+def skin_for(model: Any, tb: plan.Tables, live: int) -> float:
+    """The skin (ft) of the neighbour list for ``live`` robots of ``model`` under the tables
+    ``tb``; 0: no list (fewer than :data:`LIST_MIN` robots, no avoidance, an infinite cut-off,
+    or ``engine.neighbour_skin = 0``)."""
+    if live < LIST_MIN or not tb.avoid_on or not math.isfinite(tb.rc):
+        return 0.0
+    skin = getattr(model, "neighbour_skin", None)
+    return AUTO_SKIN * tb.rc if skin is None else float(skin)
+
+
+def _list_ref(state: Any) -> np.ndarray:
+    """The state's neighbour-list build positions (N, 4), NaN where it has none."""
+    ref = getattr(state, "neighbour_ref", None)
+    n = state.x.shape[0]
+    if ref is None or np.shape(ref) != (n, 4):
+        return np.full((n, 4), np.nan)
+    return np.ascontiguousarray(ref, dtype=np.float64)
+
+
 def advance(model: Any, state: Any, n: int) -> tuple:
     """``n`` ≥ 1 fused steps of ``model`` from ``state``; see :func:`swarmfield.engine.advance`.
 
-    Returns (x, done, nearest, clearance, distances, sensed): the state block after ``done``
-    steps (fewer than n when a step made a live robot's state non-finite: the loop stops right
-    after it), each robot's nearest-neighbour distance and obstacle clearance (ft) of the
-    command of the last step taken, each group's avoidance distance D (ft), and with sensing
-    the new (estimates, position history, estimate history), else None. Raises ValueError
-    when a live position is not finite.
+    Returns (x, done, nearest, clearance, distances, sensed, neighbour_ref): the state block
+    after ``done`` steps (fewer than n when a step made a live robot's state non-finite: the
+    loop stops right after it), each robot's nearest-neighbour distance and obstacle
+    clearance (ft) of the command of the last step taken, each group's avoidance distance D
+    (ft), with sensing the new (estimates, position history, estimate history), else None,
+    and with the neighbour list (:func:`skin_for`) each row's position at its last build and
+    its radius (N, 4), else None. Raises ValueError when a live position is not finite.
+
+    With the list, a robot's terms are added in the order of the list's last build: the
+    state carries its positions (``neighbour_ref``), and a call whose state holds them for
+    every live robot rebuilds the list from them, so a run split into calls, or resumed from
+    a checkpoint, is bitwise the same as one call. The sums differ from the cell list's
+    every step only in the order of their additions.
     """
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
@@ -139,16 +170,24 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     if hinted:
         args = (*args[:2], st.order_for(act, args[1]), *args[3:])
     workers = threads() if act.size >= PARALLEL_MIN else 1
+    skin = skin_for(model, args[6], act.size)
+    listing = (_list_ref(state), skin) if skin > 0 else None
     if workers > 1:
-        x, nearest, clearance, done, status, order = threaded.run(args, workers)
+        out = (
+            threaded.run(args, workers) if listing is None else threaded.run(args, workers, listing)
+        )
+    elif listing is not None:
+        out = loop.kernel_listed(*args, *listing)
     else:
-        x, nearest, clearance, done, status, order = loop.kernel_serial(*args)
+        out = loop.kernel_serial(*args)
+    x, nearest, clearance, done, status, order = out[:6]
     if hinted:
         st.order = order
     if status == loop.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
     _lost_clearance(args, clearance)
-    return x, int(done), nearest, clearance, distances, None
+    nref = out[6] if listing is not None else None
+    return x, int(done), nearest, clearance, distances, None, nref
 
 
 def _lost_clearance(args: tuple, clearance: np.ndarray) -> None:
@@ -180,7 +219,7 @@ def _advance_sensed(model: Any, state: Any, args: tuple, distances: np.ndarray) 
     if status == sensed.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
     _lost_clearance(args, clearance)
-    return x, int(done), nearest, clearance, distances, (E, H, EH)
+    return x, int(done), nearest, clearance, distances, (E, H, EH), None
 
 
 def terms(model: Any, positions: Any, alive: Any, ref: Any, group: Any = None) -> tuple:

@@ -35,7 +35,7 @@ from swarmfield._jit import driver, inline, stage
 from swarmfield.compiled import lanes
 from swarmfield.fields import avoidance as av
 from swarmfield.fields.command import command_terms_eq15_16, reference_at
-from swarmfield.neighbors import cells, sweep
+from swarmfield.neighbors import cells, sweep, verlet
 from swarmfield.vehicles.base import load_row
 
 STATUS_OK, STATUS_NONFINITE, STATUS_BAD_POSITION = 0, 1, 2
@@ -148,6 +148,135 @@ def kernel_serial(x0, alive, act, group, n, R, tb):
     return x, near_all, clear_all, done, status, ids
 
 
+@inline
+def _commit_listed(ws, ids, grp):
+    """After a step with the neighbour list: the canonical order becomes the internal one,
+    and the canonical slots map to themselves until the next build."""
+    _commit(ws, ids, grp)
+    for u in range(ids.size):
+        ws.order[u] = u
+
+
+@inline
+def _ref_rows(ref0, act, rl):
+    """The build positions (m, 3) of the live rows ``act`` from ref0 (N, 4), and whether each
+    is finite with list radius rl (ft) in column 3: then the list is rebuilt from them."""
+    m = act.size
+    P = np.empty((m, 3))
+    ok = m > 0
+    for t in range(m):
+        i = act[t]
+        for c in range(3):
+            P[t, c] = ref0[i, c]
+            ok &= math.isfinite(ref0[i, c])
+        ok &= ref0[i, 3] == rl
+    return P, ok
+
+
+@inline
+def _list_build(P, ids, grp, tb, rl, ws, start, partner, ref):
+    """The cell list of side rl (ft) over positions P and, where its layout is dense, the
+    neighbour list within rl. Returns (ok, dense, nx, ny, nz, mask, partner)."""
+    ok, dense, nx, ny, nz, mask = cells.build(P, tb.dim, ids, grp, rl, ws)
+    if ok and dense:
+        partner, _ = verlet.listing(tb.dim == 3, nx, ny, nz, rl * rl, ws, start, partner, ref)
+    return ok, dense, nx, ny, nz, mask, partner
+
+
+@inline
+def _list_begin(X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, ny, nz):
+    """A step's start with the neighbour list: the positions into its slots while no robot
+    has moved half the skin (ft) since it was built, else a new build. Returns (ok, dense,
+    nx, ny, nz, mask, partner, listed, kept): listed False where the cell layout came out
+    hashed (then the cells of side rl are swept directly), kept True where the list held."""
+    if listed:
+        ok, worst = verlet.load(0, ids.size, X, tb.dim, ws, ref)
+        if ok and verlet.stays(worst, skin):
+            return True, True, nx, ny, nz, 0, partner, True, True
+    ok, dense, nx, ny, nz, mask, partner, listed = _list_rebuild(X, ids, grp, tb, rl, ws, start,
+                                                                 partner, ref)  # fmt: skip
+    return ok, dense, nx, ny, nz, mask, partner, listed, False
+
+
+@inline
+def _list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
+    """A new build of the neighbour list from X: (ok, dense, nx, ny, nz, mask, partner,
+    listed) as :func:`_list_begin`."""
+    ok, dense, nx, ny, nz, mask, partner = _list_build(X, ids, grp, tb, rl, ws, start, partner,
+                                                       ref)  # fmt: skip
+    return ok, dense, nx, ny, nz, mask, partner, ok and dense
+
+
+@inline
+def _ref_out(big, ws, ref, rl, listed):
+    """The build positions and list radius by row (N, 4), NaN where no list holds a row."""
+    out = np.full((big, 4), np.nan)
+    if listed:
+        for u in range(ws.sid.size):
+            i = ws.sid[u]
+            out[i, 0] = ref[u, 0]
+            out[i, 1] = ref[u, 1]
+            out[i, 2] = ref[u, 2]
+            out[i, 3] = rl
+    return out
+
+
+@driver
+def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin):
+    """:func:`kernel_serial` with the neighbour list of skin ``skin`` (ft; > 0, with
+    avoidance and a finite cut-off): the pairs come from a list of the pairs within
+    r_c + skin, built again only when a robot has moved half the skin
+    (:mod:`swarmfield.neighbors.verlet`).
+
+    ``ref0`` (N, 4) holds each row's position at the list's last build and its radius r_c +
+    skin (NaN: none): where it holds every live row at this radius, the list is first rebuilt
+    from those positions, so a run split into calls adds every robot's terms in the same
+    order as one call. Returns kernel_serial's tuple and the new ``ref`` (N, 4).
+    """
+    m = act.size
+    X, ids, grp = _gather(x0, act, group)
+    XN = np.empty_like(X)
+    ws = cells.workspace(m)
+    start, partner, ref = verlet.new_list(m)
+    near = np.full(m, math.inf)
+    clear = np.full(m, math.inf)
+    rl = tb.rc + skin
+    rc2 = tb.rc * tb.rc
+    three = tb.dim == 3
+    nx = ny = nz = 1
+    P0, listed = _ref_rows(ref0, act, rl)
+    if listed:
+        ok, dense, nx, ny, nz, _, partner = _list_build(P0, ids, grp, tb, rl, ws, start,
+                                                        partner, ref)  # fmt: skip
+        listed = ok and dense
+    done = 0
+    status = STATUS_OK
+    for s in range(n):
+        k = s if R.shape[0] > 1 else 0
+        ok, dense, nx, ny, nz, mask, partner, listed, kept = _list_begin(
+            X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, ny, nz
+        )
+        if not ok:
+            status = STATUS_BAD_POSITION
+            break
+        if listed:
+            verlet.list_sweep(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, three,
+                              nx, ny, nz, rc2, ws, start, partner)  # fmt: skip
+        elif m >= 2:
+            sweep.sweep(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, dense, three,
+                        nx, ny, nz, mask, rc2, ws)  # fmt: skip
+        bad = lanes.rows_part(0, m, X, ws, reference_at(R, k), tb, XN, near, clear)
+        X, XN = XN, X
+        if s == 0 or not kept:  # else the canonical order is already the internal one
+            _commit_listed(ws, ids, grp)
+        done += 1
+        if bad:
+            status = STATUS_NONFINITE
+            break
+    x, near_all, clear_all = _scatter(x0, alive, X, ids, near, clear, tb)
+    return x, near_all, clear_all, done, status, ids, _ref_out(x0.shape[0], ws, ref, rl, listed)
+
+
 @driver
 def evaluate(P, alive, group, R, tb, out, near_all, clear_all):
     """Every term of eq. (15)/(16) at positions P (N, d) without stepping: out (7, N, 3).
@@ -253,6 +382,58 @@ def commit(ws, ids, grp):
 
 
 @driver
+def new_list(m):
+    """Threaded driver: the neighbour list's arrays for m robots (start, partner, ref)."""
+    return verlet.new_list(m)
+
+
+@driver
+def list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref):
+    """Threaded driver, start with the neighbour list: the list rebuilt from the build
+    positions in ref0 where they hold every live row (:func:`kernel_listed`). Returns
+    (listed, nx, ny, nz, partner)."""
+    P0, listed = _ref_rows(ref0, act, rl)
+    nx = ny = nz = 1
+    if listed:
+        ok, dense, nx, ny, nz, _, partner = _list_build(P0, ids, grp, tb, rl, ws, start,
+                                                        partner, ref)  # fmt: skip
+        listed = ok and dense
+    return listed, nx, ny, nz, partner
+
+
+@driver
+def list_load(lo, hi, X, tb, ws, ref):
+    """Threaded driver, step part 1 with the neighbour list: canonical slots lo … hi − 1
+    (:func:`swarmfield.neighbors.verlet.load`); returns (ok, worst)."""
+    return verlet.load(lo, hi, X, tb.dim, ws, ref)
+
+
+@driver
+def list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
+    """Threaded driver, step part 1 when the list must be built again (one work item)."""
+    return _list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
+
+
+@driver
+def list_part(phase, t0, t1, nx, ny, tb, ws, start, partner):
+    """Threaded driver, part 2 with the neighbour list: layers 2t + phase, t0 ≤ t < t1."""
+    verlet.list_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
+                       tb.dim == 3, nx, ny, tb.rc * tb.rc, ws, start, partner)  # fmt: skip
+
+
+@driver
+def commit_listed(ws, ids, grp):
+    """Threaded driver, end of a step with the neighbour list (:func:`_commit_listed`)."""
+    _commit_listed(ws, ids, grp)
+
+
+@driver
+def ref_out(big, ws, ref, rl, listed):
+    """Threaded driver, end with the neighbour list: the build positions by row (N, 4)."""
+    return _ref_out(big, ws, ref, rl, listed)
+
+
+@driver
 def scatter(x0, alive, X, ids, near, clear, tb):
     """Threaded driver, end: state and diagnostics by row."""
     return _scatter(x0, alive, X, ids, near, clear, tb)
@@ -263,5 +444,6 @@ __all__ = [
     "STATUS_NONFINITE",
     "STATUS_OK",
     "evaluate",
+    "kernel_listed",
     "kernel_serial",
 ]

@@ -25,7 +25,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from swarmfield.compiled import loop
-from swarmfield.neighbors import sweep
+from swarmfield.neighbors import sweep, verlet
 
 #: Work items per worker thread and part of a step (several, for load balance).
 ITEMS_PER_WORKER = 2
@@ -76,8 +76,9 @@ def _share(pool: ThreadPoolExecutor, helpers: int, fn, argsets: list[tuple]) -> 
     return results
 
 
-def run(args: tuple, workers: int) -> tuple:
-    """:func:`loop.kernel_serial` (same arguments, same result) on ``workers`` threads."""
+def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
+    """:func:`loop.kernel_serial` (same arguments, same result) on ``workers`` threads; with
+    ``listing`` = (ref0, skin), :func:`loop.kernel_listed` (its result: one item more)."""
     x0, alive, act, group, n, ref, tb = args
     m = act.size
     X, ids, grp = loop.gather(x0, act, group)
@@ -90,24 +91,49 @@ def run(args: tuple, workers: int) -> tuple:
     chunk_items = _splits(int(sweep.chunk_tasks(m)), items)
     done = 0
     status = loop.STATUS_OK
+    three = tb.dim == 3
+    listed = False
+    if listing is not None:
+        ref0, skin = listing
+        rl = tb.rc + skin
+        start, partner, lref = loop.new_list(m)
+        listed, nx, ny, nz, partner = loop.list_start(ref0, act, ids, grp, tb, rl, ws, start,
+                                                      partner, lref)  # fmt: skip
 
     helpers = max(workers - 1, 0)  # pool threads besides the calling one
     with ThreadPoolExecutor(max_workers=max(helpers, 1), thread_name_prefix="swarmfield") as pool:
         for s in range(n):
             k = s if ref.shape[0] > 1 else 0
-            ok, dense, nx, ny, nz, mask = loop.build(X, ids, grp, tb, ws)  # one work item
+            if listing is None:  # one work item each
+                ok, dense, nx, ny, nz, mask = loop.build(X, ids, grp, tb, ws)
+            else:  # the positions into the list's slots, on threads; a build where needed
+                keep = False
+                if listed:
+                    got = _share(pool, helpers, loop.list_load,
+                                 [(lo, hi, X, tb, ws, lref) for lo, hi in robot_items])  # fmt: skip
+                    keep = all(g[0] for g in got) and verlet.stays(max(g[1] for g in got), skin)
+                if keep:
+                    ok = dense = True
+                else:
+                    ok, dense, nx, ny, nz, mask, partner, listed = loop.list_rebuild(
+                        X, ids, grp, tb, rl, ws, start, partner, lref
+                    )
             if not ok:
                 status = loop.STATUS_BAD_POSITION
                 break
             if tb.avoid_on and m >= 2:
                 if dense:
-                    three = tb.dim == 3
                     layers = nz if three else ny
                     per_layer = nx * ny if three else nx
                     for phase in (0, 1):
                         parts = _layer_splits(ws.starts, per_layer, layers, phase, items)
-                        jobs = [(phase, t0, t1, nx, ny, nz, tb, ws) for t0, t1 in parts]
-                        _share(pool, helpers, loop.dense_part, jobs)
+                        if listed:
+                            jobs = [(phase, t0, t1, nx, ny, tb, ws, start, partner)
+                                    for t0, t1 in parts]  # fmt: skip
+                            _share(pool, helpers, loop.list_part, jobs)
+                        else:
+                            jobs = [(phase, t0, t1, nx, ny, nz, tb, ws) for t0, t1 in parts]
+                            _share(pool, helpers, loop.dense_part, jobs)
                 else:
                     _share(pool, helpers, loop.hashed_part,
                            [(c0, c1, mask, tb, ws) for c0, c1 in chunk_items])  # fmt: skip
@@ -116,10 +142,16 @@ def run(args: tuple, workers: int) -> tuple:
                        [(lo, hi, X, ws, ref, k, tb, XN, near, clear) for lo, hi in robot_items])
             )  # fmt: skip
             X, XN = XN, X
-            loop.commit(ws, ids, grp)
+            if listing is None:
+                loop.commit(ws, ids, grp)
+            elif s == 0 or not keep:  # else the canonical order is already the internal one
+                loop.commit_listed(ws, ids, grp)
             done += 1
             if bad:
                 status = loop.STATUS_NONFINITE
                 break
     x, near_all, clear_all = loop.scatter(x0, alive, X, ids, near, clear, tb)
-    return x, near_all, clear_all, done, status, ids
+    if listing is None:
+        return x, near_all, clear_all, done, status, ids
+    return x, near_all, clear_all, done, status, ids, loop.ref_out(x0.shape[0], ws, lref, rl,
+                                                                   listed)  # fmt: skip

@@ -18,7 +18,7 @@ evaluators of the avoidance field, eq. (9)–(11), are
   robots of the same antisymmetric class (``cls``, equal records: groups may share one) the
   term is added to one and subtracted from the other, else each gets its own. The pairs are
   screened into a buffer, their lane terms computed in one vectorised loop, then added in
-  the order they were found (:func:`_flush`). A layer (row in 2D, plane in 3D) writes only
+  the order they were found (:func:`flush`). A layer (row in 2D, plane in 3D) writes only
   to itself and the next one, so the even layers may run on threads, then the odd ones.
 - :func:`hashed_chunks`: each robot sums its own 3^d buckets (each pair twice), any robots on
   any thread. In one cell (an infinite cut-off, or a small swarm) every pair is screened.
@@ -98,7 +98,7 @@ def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq):
 
 
 @stage
-def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry, final):
+def flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry, final):
     """The n buffered pairs (first robot pa_, second ps_, ρ² pr2, in the order they were
     found) into the accumulator. Their first robots share one class, of record P.
 
@@ -180,12 +180,40 @@ def _flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry
     carry[4] = ba
 
 
+@inline
+def half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi):
+    """The half shell of dense cell c, as ranges of sorted robots: range 0 is the rest of the
+    own cell and the cell to the right (contiguous in the sort), ending at the returned
+    ``hi0`` (its start is the robot's own successor, the caller's to set in r_lo[0]); ranges
+    1 … nr − 1 (r_lo, r_hi) the three cells of the next row and, in 3D, the nine of the next
+    plane. Returns (hi0, nr)."""
+    cx = c % nx
+    cy = (c // nx) % ny
+    cz = c // (nx * ny)
+    hi0 = starts[c + 2] if cx + 1 < nx else starts[c + 1]
+    xa = max(cx - 1, 0)
+    xb = min(cx + 1, nx - 1) + 1
+    nr = 1
+    if cy + 1 < ny:  # cells (cx−1 … cx+1, cy+1, cz)
+        row = nx * ((cy + 1) + ny * cz)
+        r_lo[nr] = starts[row + xa]
+        r_hi[nr] = starts[row + xb]
+        nr += 1
+    if three and cz + 1 < nz:  # cells (cx−1 … cx+1, cy−1 … cy+1, cz+1)
+        for yy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+            row = nx * (yy + ny * (cz + 1))
+            r_lo[nr] = starts[row + xa]
+            r_hi[nr] = starts[row + xb]
+            nr += 1
+    return hi0, nr
+
+
 @stage
 def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
     """All pairs of the dense layout whose first robot lies in layer w (row, or plane in 3D).
 
     Each robot's half shell is screened without branches into a buffer of PAIRS pairs (first
-    robot, second robot, ρ²), which :func:`_flush` empties when it may not hold the next
+    robot, second robot, ρ²), which :func:`flush` empties when it may not hold the next
     screen, before the first screen of a robot of another class, and at the end of the layer:
     the sums are those of a pair-by-pair sweep (the same additions, in the same order),
     wherever the flushes fall.
@@ -196,7 +224,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
     ps_ = ints(PAIRS)
     pr2 = floats(PAIRS)
     tq = floats(PAIRS4)  # rows tx, ty, tz, ok
-    carry = floats(5)  # the robot whose pairs go on in the next buffer (see _flush)
+    carry = floats(5)  # the robot whose pairs go on in the next buffer (see flush)
     carry[0] = -1.0
     r_lo = ints(6)
     r_hi = ints(6)
@@ -214,25 +242,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
         a1 = starts[c + 1]
         if a0 == a1:
             continue
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        # range 0: the rest of the own cell and the cell to the right (contiguous in the sort)
-        hi0 = starts[c + 2] if cx + 1 < nx else a1
-        xa = max(cx - 1, 0)
-        xb = min(cx + 1, nx - 1) + 1
-        nr = 1
-        if cy + 1 < ny:  # cells (cx−1 … cx+1, cy+1, cz)
-            row = nx * ((cy + 1) + ny * cz)
-            r_lo[nr] = starts[row + xa]
-            r_hi[nr] = starts[row + xb]
-            nr += 1
-        if three and cz + 1 < nz:  # cells (cx−1 … cx+1, cy−1 … cy+1, cz+1)
-            for yy in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
-                row = nx * (yy + ny * (cz + 1))
-                r_lo[nr] = starts[row + xa]
-                r_hi[nr] = starts[row + xb]
-                nr += 1
+        hi0, nr = half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi)
         for a in range(a0, a1):
             pa = table[stab[a]]
             r_lo[0] = a + 1
@@ -245,8 +255,8 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                 while s0 < r_hi[r]:
                     s1 = min(r_hi[r], s0 + BUFFER)
                     if n and (n + BUFFER > PAIRS or pa.cls != cls):
-                        m = np.int64(n)  # (a literal 0 would type a second _flush)
-                        _flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc,
+                        m = np.int64(n)  # (a literal 0 would type a second flush)
+                        flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc,
                                carry, False)  # fmt: skip
                         n = 0
                     P = pa
@@ -271,7 +281,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                             pr2[n] = r2
                             n += r2 <= rc2
                     s0 = s1
-    _flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
            True)  # fmt: skip
 
 

@@ -15,6 +15,12 @@ the centre, its velocity and the heading) and the history rings ``history`` (slo
 and loss resumes bit for bit (the noise and losses are functions of the step and the seed).
 They are required exactly when the scenario has ``[sensing]``.
 
+A large swarm's state may add ``neighbour_ref`` (N, 4: each robot's position when the fused
+step's neighbour list was last built, and the list's radius): with it the resumed run adds
+each robot's terms in the order the uninterrupted run does, so it too resumes bit for bit.
+Optional: without it the list is built afresh, which changes the sums only in the order of
+their additions.
+
 Checkpoints of format ``swarmfield-checkpoint/1`` (written before groups and 3D) hold no
 group, dimension or column names; they are restored for the scenarios they can describe (2D,
 one group: every robot in it, the columns checked by count) and refused for the others.
@@ -43,6 +49,8 @@ _KEYS_V1 = ("format", "step", "ids", "alive", "x", "next_id", "event_index", "rn
 _KEYS = (*_KEYS_V1, "group", "dim", "columns", "groups")
 #: With sensing only: the estimates and the history rings (:class:`~swarmfield.engine.SwarmState`).
 SENSING_KEYS = ("est", "history", "est_history")
+#: Optional: the neighbour list's build positions (``SwarmState.neighbour_ref``).
+NEIGHBOUR_KEY = "neighbour_ref"
 
 
 class CheckpointError(ValueError):
@@ -61,6 +69,8 @@ def save(run_dir: str | Path, sim: Simulation) -> dict[str, Any]:
         for k in SENSING_KEYS
         if getattr(s, k) is not None
     }
+    if s.neighbour_ref is not None:
+        sensed["neighbour_ref"] = np.ascontiguousarray(s.neighbour_ref, dtype=np.float64)
     np.savez(
         buf,
         **sensed,
@@ -112,7 +122,7 @@ def _read(path: Path) -> dict[str, Any]:
                 out["dim"] = int(z["dim"])
                 out["columns"] = tuple(str(c) for c in z["columns"].reshape(-1))
                 out["groups"] = tuple(str(g) for g in z["groups"].reshape(-1))
-                for k in SENSING_KEYS:
+                for k in (*SENSING_KEYS, NEIGHBOUR_KEY):
                     if k in z.files:
                         out[k] = z[k].astype(np.float64)
             return out
@@ -159,6 +169,11 @@ def _check_fits(path: Path, c: dict[str, Any], sim: Simulation) -> None:
     if g.size and (g.min() < 0 or g.max() >= len(model.groups)):
         raise CheckpointError(f"{path}: group index {int(g.max())} out of range")
     _check_sensing(path, c, sim)
+    ref = c.get(NEIGHBOUR_KEY)
+    if ref is not None and ref.shape != (x.shape[0], 4):
+        raise CheckpointError(
+            f"{path}: {NEIGHBOUR_KEY} of shape {ref.shape}; the state needs {(x.shape[0], 4)}"
+        )
 
 
 def _check_sensing(path: Path, c: dict[str, Any], sim: Simulation) -> None:
@@ -212,6 +227,7 @@ def load(run_dir: str | Path, entry: dict[str, Any], sim: Simulation) -> None:
         est=c.get("est"),
         history=c.get("history"),
         est_history=c.get("est_history"),
+        neighbour_ref=c.get(NEIGHBOUR_KEY),
     )
     sim.rng.bit_generator.state = rng_state
     sim.restore_events(c["event_index"])

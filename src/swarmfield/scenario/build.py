@@ -198,6 +198,7 @@ def build_model(sc: Scenario) -> Model:
         ),
         obstacle_radii=np.array([o.radius for o in obstacles], dtype=np.float64),
         backend=sc.engine.backend,
+        neighbour_skin=None if sc.engine.neighbour_skin == "auto" else sc.engine.neighbour_skin,
         groups=build_groups(sc),
         sensing=build_sensing(sc),
     )

@@ -340,6 +340,11 @@ class EngineTable(_Table):
     #: "numpy": the plain vectorised reference; "numba": the compiled fused step;
     #: "auto": numba where the model supports it, else numpy.
     backend: Literal["auto", "numpy", "numba"] = "auto"
+    #: The skin (ft) of the fused step's neighbour list for large swarms: the list holds the
+    #: pairs within cut-off + skin and is built again when a robot has moved half the skin.
+    #: 0: no list (the cell list every step); "auto": 0.2 × the cut-off. Changes the sums
+    #: only in the order of their additions.
+    neighbour_skin: NonNeg | Literal["auto"] = "auto"
 
 
 class Record(_Table):

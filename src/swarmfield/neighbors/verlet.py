@@ -1,0 +1,224 @@
+"""A neighbour list kept over several steps: the Verlet list with a skin.
+
+The cell list (:mod:`.cells`) costs a sort of every robot each step. Built instead with cells
+of side r_l = r_c + s (s the *skin*), it gives each robot its half-shell partners within r_l
+(:func:`listing`), and that list holds every pair within r_c for as long as no robot has moved
+more than s/2 from where it was at the build: two robots within r_c now were within
+r_c + s then. So the steps in between screen only the listed pairs at r_c
+(:func:`list_layers`: the cell sweep's screening and :func:`.sweep.flush`, with the list's
+candidates) and skip the sort; :func:`load` measures how far the robots have moved and
+:func:`stays` says whether the list still holds. A robot's list holds
+its partners in the canonical order of the build, so the sums are added in an order fixed by
+the positions *at the build* and the rows: a run stays bitwise the same for any split into
+calls only when the build positions travel with the state (the fused step's
+``neighbour_ref``, see :func:`swarmfield.compiled.advance`).
+
+The list keeps the build's layers (rows of cells in 2D, planes in 3D): a pair's second robot
+lies in its first robot's layer or the next one, so the even layers may run on threads, then
+the odd ones, as in :func:`.sweep.dense_layers`. The dense cell layout only (the callers sweep
+a hashed layout's cells directly). Memory: one int64 per listed pair.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmfield._jit import driver, inline, stage
+from swarmfield._scratch import floats, ints, wide_vectors
+from swarmfield.neighbors.cells import MAX_COORD
+from swarmfield.neighbors.sweep import BUFFER, PAIRS, PAIRS4, flush, half_shell
+
+#: Room for this many listed partners per robot at first (the list grows when it needs more).
+FIRST_ROOM = 16
+#: A robot moved "half the skin" at this fraction of s/2 (room for the rounding of positions).
+HALF_SKIN = 0.49
+
+
+@inline
+def new_list(m):
+    """The list's arrays for m robots: (start (m + 1,), partner, ref (m, 3))."""
+    return (np.zeros(m + 1, dtype=np.int64), np.empty(FIRST_ROOM * m + BUFFER, dtype=np.int64),
+            np.empty((m, 3)))  # fmt: skip
+
+
+@stage
+def listing(three, nx, ny, nz, rl2, ws, start, partner, ref):
+    """List every robot's half-shell partners within √rl2 (ft) from the dense cell list in
+    ``ws`` (:func:`.cells.build` with side ≥ √rl2): robot a's in partner[start[a]:start[a + 1]]
+    (canonical slots, in the order the cell sweep would screen them), and the positions it
+    was built from into ``ref`` (m, 3). Returns the partner array (a new one, when it had too
+    little room) and the number of pairs listed."""
+    sp, starts = ws.sp, ws.starts
+    m = sp.shape[0]
+    r_lo = ints(6)
+    r_hi = ints(6)
+    e = 0
+    for c in range(nx * ny * nz):
+        a0 = starts[c]
+        a1 = starts[c + 1]
+        if a0 == a1:
+            continue
+        hi0, nr = half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi)
+        most = hi0 - a0  # the most pairs this cell's robots can list
+        for r in range(1, nr):
+            most += r_hi[r] - r_lo[r]
+        most *= a1 - a0
+        if e + most > partner.size:
+            more = np.empty(max(2 * partner.size, e + most), dtype=np.int64)
+            more[:e] = partner[:e]
+            partner = more
+        e = _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e)
+    start[m] = e
+    for u in range(m):
+        ref[u, 0] = sp[u, 0]
+        ref[u, 1] = sp[u, 1]
+        ref[u, 2] = sp[u, 2]
+    return partner, e
+
+
+@stage
+def _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e):
+    """:func:`listing` for the robots a0 … a1 − 1 of one cell, whose half shell is (hi0, nr,
+    r_lo, r_hi) (:func:`.sweep.half_shell`), from slot e on (the caller made room). Returns
+    the next free slot."""
+    for a in range(a0, a1):
+        start[a] = e
+        r_lo[0] = a + 1
+        r_hi[0] = hi0
+        xi = sp[a, 0]
+        yi = sp[a, 1]
+        zi = sp[a, 2]
+        for r in range(nr):
+            if three:
+                for s in range(r_lo[r], r_hi[r]):  # branch-free screening
+                    dx = xi - sp[s, 0]
+                    dy = yi - sp[s, 1]
+                    dz = zi - sp[s, 2]
+                    partner[e] = s
+                    e += dx * dx + dy * dy + dz * dz <= rl2
+            else:
+                for s in range(r_lo[r], r_hi[r]):
+                    dx = xi - sp[s, 0]
+                    dy = yi - sp[s, 1]
+                    partner[e] = s
+                    e += dx * dx + dy * dy <= rl2
+    return e
+
+
+@driver
+def stays(worst, skin):
+    """Whether the list still holds every pair within the cut-off when the robots have moved
+    at most √worst (ft) since its build: less than half the skin (:data:`HALF_SKIN`). False
+    for NaN."""
+    half = HALF_SKIN * skin
+    return worst <= half * half
+
+
+@stage
+def load(lo, hi, X, dim, ws, ref):
+    """A step with the list, canonical slots lo … hi − 1: the positions into the workspace
+    (ws.order maps the slots to X's rows), the accumulator cleared. Returns (ok, worst): ok
+    when every position is finite and within MAX_COORD (as :func:`.cells.build` checks them),
+    and the largest squared distance (ft²) a robot has moved since the build (``ref``)."""
+    _, _, order, sp, _, _, _, acc = ws
+    three = dim == 3
+    ok = True
+    worst = 0.0
+    for u in range(lo, hi):
+        t = order[u]
+        px = X[t, 0]
+        py = X[t, 1]
+        pz = X[t, 2] if three else 0.0
+        ok &= abs(px) <= MAX_COORD
+        ok &= abs(py) <= MAX_COORD
+        ok &= abs(pz) <= MAX_COORD
+        sp[u, 0] = px
+        sp[u, 1] = py
+        sp[u, 2] = pz
+        dx = px - ref[u, 0]
+        dy = py - ref[u, 1]
+        dz = pz - ref[u, 2]
+        worst = max(worst, dx * dx + dy * dy + dz * dz)
+        acc[u, 0] = 0.0
+        acc[u, 1] = 0.0
+        acc[u, 2] = 0.0
+        acc[u, 3] = np.inf
+    return ok, worst
+
+
+@stage
+def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
+    """All listed pairs within √rc2 whose first robot lies in layer w of the build: screened
+    without branches into a buffer and emptied by :func:`.sweep.flush`, as
+    :func:`.sweep.dense_layer` does with the cells' candidates."""
+    wide_vectors()
+    _, _, _, sp, sid, stab, starts, acc = ws
+    pa_ = ints(PAIRS)
+    ps_ = ints(PAIRS)
+    pr2 = floats(PAIRS)
+    tq = floats(PAIRS4)  # rows tx, ty, tz, ok
+    carry = floats(5)  # the robot whose pairs go on in the next buffer (see flush)
+    carry[0] = -1.0
+    n = 0
+    P = table[0]
+    cls = -1
+    per = nx * ny if three else nx
+    for a in range(starts[w * per], starts[(w + 1) * per]):
+        pa = table[stab[a]]
+        xi = sp[a, 0]
+        yi = sp[a, 1]
+        zi = sp[a, 2]
+        e0 = start[a]
+        e1 = start[a + 1]
+        while e0 < e1:
+            f1 = min(e1, e0 + BUFFER)
+            if n and (n + BUFFER > PAIRS or pa.cls != cls):
+                m = np.int64(n)  # (a literal 0 would type a second flush)
+                flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
+                      False)  # fmt: skip
+                n = 0
+            P = pa
+            cls = pa.cls
+            if three:
+                for e in range(e0, f1):
+                    s = partner[e]
+                    dx = xi - sp[s, 0]
+                    dy = yi - sp[s, 1]
+                    dz = zi - sp[s, 2]
+                    r2 = dx * dx + dy * dy + dz * dz
+                    pa_[n] = a
+                    ps_[n] = s
+                    pr2[n] = r2
+                    n += r2 <= rc2
+            else:
+                for e in range(e0, f1):
+                    s = partner[e]
+                    dx = xi - sp[s, 0]
+                    dy = yi - sp[s, 1]
+                    r2 = dx * dx + dy * dy
+                    pa_[n] = a
+                    ps_[n] = s
+                    pr2[n] = r2
+                    n += r2 <= rc2
+            e0 = f1
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
+          True)  # fmt: skip
+
+
+@inline
+def list_layers(term, lane, table, phase, t0, t1, three, nx, ny, rc2, ws, start, partner):
+    """Layers 2t + phase, t0 ≤ t < t1, of the list (one work item); items of one phase write
+    disjoint rows, so they may run on threads in any order."""
+    for t in range(t0, t1):
+        list_layer(term, lane, table, 2 * t + phase, three, nx, ny, rc2, ws, start, partner)
+
+
+@inline
+def list_sweep(term, lane, table, three, nx, ny, nz, rc2, ws, start, partner):
+    """Every listed pair term into the accumulator on one thread: phase 0 then phase 1, as the
+    threaded driver runs them."""
+    layers = nz if three else ny
+    for phase in range(2):
+        list_layers(term, lane, table, phase, 0, (layers - phase + 1) // 2, three, nx, ny, rc2,
+                    ws, start, partner)  # fmt: skip
+    return 0
