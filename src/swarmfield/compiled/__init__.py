@@ -16,8 +16,9 @@ robot's state non-finite stops the loop there (see :func:`advance`).
 from __future__ import annotations
 
 import math
+import threading
 import weakref
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -52,6 +53,40 @@ class _Static:
         self.ref: np.ndarray | None = None
         self.has_attract = False  # (fixed reference) whether it has an attractive point
         self.order: np.ndarray | None = None  # the live rows as the last call ended
+        self.listed: _Listed | None = None  # the neighbour list as the last call left it
+        self.lock = threading.Lock()
+
+    def list_for(self, state: Any, act: np.ndarray, group: np.ndarray, rl: float) -> tuple:
+        """The workspace and neighbour-list arrays for a call from ``state`` with the live rows
+        ``act`` (in the order the call gathers them) and list radius rl (ft): (ws, start,
+        partner, ref, kept, nx, ny, nz). ``kept``: they hold the list the last call of this
+        model left, which is the list a build from the state's ``neighbour_ref`` would give —
+        the state is the one that call returned (its ``neighbour_ref`` is that call's, which
+        nobody can change: it is read-only), the live rows in the order it ended in, each in
+        the same group, the same radius. Else fresh arrays (then the call builds the list).
+        The list is handed to one call at a time (two threads stepping one model each get
+        their own)."""
+        with self.lock:
+            lst, self.listed = self.listed, None
+        if (
+            lst is not None
+            and state.neighbour_ref is lst.ref_out
+            and act is self.order
+            and lst.rl == rl
+            and np.array_equal(group[act], lst.ws.stab)
+        ):
+            return (lst.ws, lst.start, lst.partner, lst.ref, True, lst.nx, lst.ny, lst.nz)
+        m = act.size
+        start, partner, ref = loop.new_list(m)
+        return (loop.new_workspace(m), start, partner, ref, False, 1, 1, 1)
+
+    def keep_list(self, ws: Any, start: Any, ref: Any, out: tuple, rl: float) -> None:
+        """Keep the neighbour list a call ended with (its ``out``: the kernel's last items)."""
+        ref_out, partner, listed, nx, ny, nz = out
+        if listed:
+            ref_out.setflags(write=False)
+            with self.lock:
+                self.listed = _Listed(ref_out, ws, start, partner, ref, rl, nx, ny, nz)
 
     def order_for(self, act: np.ndarray, alive: np.ndarray) -> np.ndarray:
         """The live rows ``act`` in the order the last call of this model ended in, where it
@@ -81,6 +116,20 @@ class _Static:
             self.tables = plan.tables(model, distances, has_attract)
             self.key = key
         return self.tables
+
+
+class _Listed(NamedTuple):
+    """A neighbour list as a call left it (:meth:`_Static.list_for`)."""
+
+    ref_out: np.ndarray  # the neighbour_ref the call returned
+    ws: Any  # its workspace (canonical order of the list's build)
+    start: np.ndarray
+    partner: np.ndarray
+    ref: np.ndarray  # the build positions, canonical slots
+    rl: float  # the list's radius (ft)
+    nx: int
+    ny: int
+    nz: int
 
 
 class _Memo:
@@ -170,8 +219,13 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     if hinted:
         args = (*args[:2], st.order_for(act, args[1]), *args[3:])
     workers = threads() if act.size >= PARALLEL_MIN else 1
-    skin = skin_for(model, args[6], act.size)
-    listing = (_list_ref(state), skin) if skin > 0 else None
+    tb = args[6]
+    skin = skin_for(model, tb, act.size)
+    listing = None
+    if skin > 0:
+        rl = tb.rc + skin
+        lst = st.list_for(state, args[2], args[3], rl)
+        listing = (_list_ref(state), skin, *lst)
     if workers > 1:
         out = (
             threaded.run(args, workers) if listing is None else threaded.run(args, workers, listing)
@@ -186,7 +240,10 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     if status == loop.STATUS_BAD_POSITION:
         raise ValueError(POSITION_ERROR)
     _lost_clearance(args, clearance)
-    nref = out[6] if listing is not None else None
+    nref = None
+    if listing is not None:
+        nref = out[6]
+        st.keep_list(listing[2], listing[3], listing[5], out[6:], rl)
     return x, int(done), nearest, clearance, distances, None, nref
 
 

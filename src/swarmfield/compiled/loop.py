@@ -222,7 +222,8 @@ def _ref_out(big, ws, ref, rl, listed):
 
 
 @driver
-def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin):
+def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin, ws, start, partner, ref, kept,
+                  nx, ny, nz):  # fmt: skip
     """:func:`kernel_serial` with the neighbour list of skin ``skin`` (ft; > 0, with
     avoidance and a finite cut-off): the pairs come from a list of the pairs within
     r_c + skin, built again only when a robot has moved half the skin
@@ -231,24 +232,27 @@ def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin):
     ``ref0`` (N, 4) holds each row's position at the list's last build and its radius r_c +
     skin (NaN: none): where it holds every live row at this radius, the list is first rebuilt
     from those positions, so a run split into calls adds every robot's terms in the same
-    order as one call. Returns kernel_serial's tuple and the new ``ref`` (N, 4).
+    order as one call. ``ws``, ``start``, ``partner``, ``ref`` are the workspace and the
+    list's arrays (:func:`new_workspace`, :func:`new_list`); with ``kept`` they hold the list
+    that the build from ref0 would give, as the last call left it (``act`` in its canonical
+    order, cell layout nx × ny × nz), and no build is needed. Returns kernel_serial's tuple,
+    the new ``ref`` (N, 4), and the list's (partner, listed, nx, ny, nz).
     """
     m = act.size
     X, ids, grp = _gather(x0, act, group)
     XN = np.empty_like(X)
-    ws = cells.workspace(m)
-    start, partner, ref = verlet.new_list(m)
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
     rl = tb.rc + skin
     rc2 = tb.rc * tb.rc
     three = tb.dim == 3
-    nx = ny = nz = 1
-    P0, listed = _ref_rows(ref0, act, rl)
-    if listed:
-        ok, dense, nx, ny, nz, _, partner = _list_build(P0, ids, grp, tb, rl, ws, start,
-                                                        partner, ref)  # fmt: skip
-        listed = ok and dense
+    listed = kept
+    if not kept:
+        P0, listed = _ref_rows(ref0, act, rl)
+        if listed:
+            ok, dense, nx, ny, nz, _, partner = _list_build(P0, ids, grp, tb, rl, ws, start,
+                                                            partner, ref)  # fmt: skip
+            listed = ok and dense
     done = 0
     status = STATUS_OK
     for s in range(n):
@@ -274,7 +278,8 @@ def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin):
             status = STATUS_NONFINITE
             break
     x, near_all, clear_all = _scatter(x0, alive, X, ids, near, clear, tb)
-    return x, near_all, clear_all, done, status, ids, _ref_out(x0.shape[0], ws, ref, rl, listed)
+    out = _ref_out(x0.shape[0], ws, ref, rl, listed)
+    return x, near_all, clear_all, done, status, ids, out, partner, listed, nx, ny, nz
 
 
 @driver

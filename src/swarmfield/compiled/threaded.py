@@ -78,12 +78,21 @@ def _share(pool: ThreadPoolExecutor, helpers: int, fn, argsets: list[tuple]) -> 
 
 def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     """:func:`loop.kernel_serial` (same arguments, same result) on ``workers`` threads; with
-    ``listing`` = (ref0, skin), :func:`loop.kernel_listed` (its result: one item more)."""
+    ``listing`` = the last arguments of :func:`loop.kernel_listed` (ref0, skin, ws, start,
+    partner, ref, kept, nx, ny, nz), that kernel (same result)."""
     x0, alive, act, group, n, ref, tb = args
     m = act.size
     X, ids, grp = loop.gather(x0, act, group)
     XN = np.empty_like(X)
-    ws = loop.new_workspace(m)
+    listed = False
+    if listing is None:
+        ws = loop.new_workspace(m)
+    else:
+        ref0, skin, ws, start, partner, lref, listed, nx, ny, nz = listing
+        rl = tb.rc + skin
+        if not listed:
+            listed, nx, ny, nz, partner = loop.list_start(ref0, act, ids, grp, tb, rl, ws, start,
+                                                          partner, lref)  # fmt: skip
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
     items = workers * ITEMS_PER_WORKER
@@ -92,13 +101,6 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     done = 0
     status = loop.STATUS_OK
     three = tb.dim == 3
-    listed = False
-    if listing is not None:
-        ref0, skin = listing
-        rl = tb.rc + skin
-        start, partner, lref = loop.new_list(m)
-        listed, nx, ny, nz, partner = loop.list_start(ref0, act, ids, grp, tb, rl, ws, start,
-                                                      partner, lref)  # fmt: skip
 
     helpers = max(workers - 1, 0)  # pool threads besides the calling one
     with ThreadPoolExecutor(max_workers=max(helpers, 1), thread_name_prefix="swarmfield") as pool:
@@ -153,5 +155,5 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     x, near_all, clear_all = loop.scatter(x0, alive, X, ids, near, clear, tb)
     if listing is None:
         return x, near_all, clear_all, done, status, ids
-    return x, near_all, clear_all, done, status, ids, loop.ref_out(x0.shape[0], ws, lref, rl,
-                                                                   listed)  # fmt: skip
+    out = loop.ref_out(x0.shape[0], ws, lref, rl, listed)
+    return x, near_all, clear_all, done, status, ids, out, partner, listed, nx, ny, nz
