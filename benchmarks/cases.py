@@ -438,11 +438,13 @@ def case_big_scenario(spec: dict) -> dict:
 
 
 def case_neighbour_list(spec: dict) -> dict:
-    """What a Verlet list (a skin s kept over several steps, :mod:`verlet`) would save the
-    serial step of N rc_trucks: the cell build and sweep as the step runs them, against the
-    list's sweep, its rebuild (the cell build at r_c + s and the listing), and how often the
-    rebuild comes (every K steps: K = (s/2) / the largest distance a robot moved in a step,
-    measured over the first ``steps`` steps from the scenario's start)."""
+    """What the neighbour list (a Verlet list: skin s kept over several steps,
+    :mod:`swarmfield.neighbors.verlet`) saves the serial step of N rc_trucks: the cell build
+    and sweep as the step runs them without the list, against a step with the list (the
+    positions into its slots and its sweep), its rebuild (the cell build at r_c + s and the
+    listing), and how often the rebuild comes (every K steps: K = (s/2) / the largest
+    distance a robot moved in a step, measured over the first ``steps`` steps from the
+    scenario's start)."""
     with _one_thread():
         return _neighbour_list(spec)
 
@@ -452,10 +454,11 @@ def _neighbour_list(spec: dict) -> dict:
 
     n, steps = spec.get("n", 100_000), spec.get("steps", 20)
     sim = Simulation(swarm_scenario(n, "rc_truck"))
+    model = replace(sim.model, neighbour_skin=0.0)
     s0 = sim.state
-    s1, _ = engine.advance(sim.model, s0, steps)
+    s1, _ = engine.advance(model, s0, steps)
     moved = np.hypot(*(s1.positions - s0.positions).T).max() / steps  # ft per step, at most
-    args, X, ids, grp, ws = _in_cell_order(sim.model, s1)
+    args, X, ids, grp, ws = _in_cell_order(model, s1)
     tb = args[6]
     reps = spec.get("repeats", 5)
     t_build = _timed(lambda: loop.build(X, ids, grp, tb, ws), reps)[0]
@@ -466,6 +469,7 @@ def _neighbour_list(spec: dict) -> dict:
     ns = 1e9 / n
     out: dict = {
         "n": n,
+        "cut_off_ft": tb.rc,
         "largest_move_per_step_ft": moved,
         "cell_build_ns": t_build * ns,
         "cell_build_and_sweep_ns": t_cells * ns,
@@ -477,43 +481,42 @@ def _neighbour_list(spec: dict) -> dict:
 
 
 def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
-    """:func:`case_neighbour_list` for one skin s (ft)."""
-    import verlet
+    """:func:`case_neighbour_list` for one skin s (ft), through the fused step's own parts."""
+    from swarmfield.compiled import loop
 
     n = X.shape[0]
     ns = 1e9 / n
-    side = tb.rc + skin
-    _, dense, nx, ny, _, _ = verlet.build_cells(X, ids, grp, side, ws)
-    if not dense:
-        raise ValueError("the neighbour-list probe needs the dense cell layout")
-    start = np.empty(n + 1, dtype=np.int64)
-    partner = np.empty(40 * n, dtype=np.int64)
+    rl = tb.rc + skin
+    start, partner, ref = loop.new_list(n)
+    got: dict = {}
 
     def rebuild():
-        verlet.build_cells(X, ids, grp, side, ws)
-        return verlet.build_list(nx, ny, side * side, ws, start, partner)
-
-    listed = rebuild()
-    Y = ws.sp[:, :2].copy()  # the positions in the list's canonical order
-
-    def step():
-        verlet.refresh(Y, ws)
-        verlet.list_sweep(tb.avoid, tb.rc * tb.rc, ws, start, partner)
+        got["built"] = loop.list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
 
     t_rebuild = _timed(rebuild, reps)[0]
+    _, dense, nx, ny, nz, _, lst, listed = got["built"]
+    if not listed:
+        raise ValueError("the neighbour list needs the dense cell layout")
+    layers = nz if tb.dim == 3 else ny
+
+    def step():  # as the threaded driver's parts, on one thread
+        loop.list_load(0, n, X, tb, ws, ref)
+        for phase in (0, 1):
+            loop.list_part(phase, 0, (layers - phase + 1) // 2, nx, ny, tb, ws, start, lst)
+
     step()
-    got = np.empty_like(want)
-    got[ws.sid] = ws.acc  # by row, to compare with the cell sweep's sums
+    sums = np.empty_like(want)
+    sums[ws.sid] = ws.acc  # by row, to compare with the cell sweep's sums
     t_step = _timed(step, reps)[0]
-    every = max(1.0, 0.5 * skin / moved) if moved > 0 else math.inf
+    every = max(1.0, loop.verlet.HALF_SKIN * skin / moved) if moved > 0 else math.inf
     return {
-        "listed_pairs_per_robot": listed / n,
+        "listed_pairs_per_robot": start[n] / n,
         "list_sweep_ns": t_step * ns,
         "rebuild_ns": t_rebuild * ns,
         "rebuild_every_steps": every,
         "list_ns_per_step": (t_step + t_rebuild / every) * ns,
         "saved_ns_per_step": (t_cells - t_step - t_rebuild / every) * ns,
-        "largest_difference_from_the_cell_sweep": float(np.abs(got - want)[:, :3].max()),
+        "largest_difference_from_the_cell_sweep": float(np.abs(sums - want)[:, :3].max()),
     }
 
 

@@ -33,8 +33,9 @@ def scaling_table(report: dict) -> str:
     rows.sort(key=lambda c: (order.index(c["spec"]["impl"]), c["spec"]["vehicle"], c["spec"]["n"]))
     for c in rows:
         s, r = c["spec"], c["result"]
+        name = NAMES[s["impl"]] + (f", neighbour_skin = {s['skin']}" if "skin" in s else "")
         lines.append(
-            f"| {NAMES[s['impl']]} | {s['vehicle']} | {s['n']:,} | {s['steps']} "
+            f"| {name} | {s['vehicle']} | {s['n']:,} | {s['steps']} "
             f"| {_rate(r['robot_steps_per_s'])} | {r['ns_per_robot_step']:,.0f} "
             f"| {r['cpu_ns_per_robot_step']:,.0f} | {r['peak_rss_mib']:.0f} |"
         )
@@ -78,6 +79,7 @@ def main() -> None:
             "step_parts",
             "transcendentals",
             "vectorisation",
+            "neighbour_list",
         ):
             print(json.dumps(c["spec"]), json.dumps(c.get("result"), default=float), "\n")
     print(json.dumps(report["cli"], indent=1), "\n")

@@ -68,6 +68,10 @@ def plan(quick: bool) -> list[dict]:
         for n in [10_000] if quick else [1_000, 10_000, 100_000]:
             steps = {1_000: 50, 10_000: 10, 100_000: 3}[n]
             cases.append(_scaling("ckdtree", vehicle, n, steps))
+    for n in [10_000] if quick else [100_000, 1_000_000]:  # the cell list every step, beside
+        steps = steps_for(n, fused_budget, lo=FUSED_MIN_STEPS)  # the neighbour list (default)
+        repeats = 2 if n < 1_000_000 else 1
+        cases.append({**_scaling("fused", "rc_truck", n, steps, repeats=repeats), "skin": 0})
     for vehicle in ("mixed", "uav"):  # three groups in one step; 3D
         for n in [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000]:
             steps = steps_for(n, fused_budget, lo=FUSED_MIN_STEPS)
@@ -210,7 +214,9 @@ def _target(target: str, reached: float, met: bool) -> dict:
 
 
 def _rate_of(results: list[dict], vehicle: str, n: int) -> float | None:
-    rows = [r for r in _pick(results, case="scaling", impl="fused", vehicle=vehicle, n=n)]
+    rows = [
+        r for r in _pick(results, case="scaling", impl="fused", vehicle=vehicle, n=n, skin=None)
+    ]
     return rows[0]["result"]["robot_steps_per_s"] if rows and "result" in rows[0] else None
 
 
@@ -237,14 +243,18 @@ def targets(results: list[dict], cli: dict) -> dict:
     uav = _rate_of(results, "uav", 100_000)
     if uav is not None:
         out["uav_3d_1e5_robot_steps_per_s"] = _target(">= 2.5e6", uav, uav >= 2.5e6)
-    big = [r for r in _pick(results, case="scaling", impl="fused", n=1_000_000) if "result" in r]
+    big = [
+        r
+        for r in _pick(results, case="scaling", impl="fused", n=1_000_000, skin=None)
+        if "result" in r
+    ]
     if big:
         peak = max(r["result"]["peak_rss_mib"] for r in big)
         out["n_1e6_peak_rss_mib"] = _target("<= 1024 MiB (no recorder)", peak, peak <= 1024)
     for vehicle in ("point", "rc_truck", "mixed", "uav"):
         rows = [
             r
-            for r in _pick(results, case="scaling", impl="fused", vehicle=vehicle)
+            for r in _pick(results, case="scaling", impl="fused", vehicle=vehicle, skin=None)
             if "result" in r and 1_000 <= r["spec"]["n"] <= 1_000_000
         ]
         if len(rows) >= 2:
@@ -264,6 +274,10 @@ def targets(results: list[dict], cli: dict) -> dict:
     if big_truck is not None and truck is not None:
         ratio = big_truck / truck  # "the same rate", within the ±10 % the serial cases vary by
         out["rc_truck_1e6_over_1e5_simd_goal"] = _target(">= 0.9", ratio, ratio >= 0.9)
+    cells = [r for r in _pick(results, case="scaling", impl="fused", n=100_000, skin=0)]
+    if cells and "result" in cells[0] and truck is not None:
+        ratio = truck / cells[0]["result"]["robot_steps_per_s"]
+        out["rc_truck_1e5_list_over_cells"] = _target(">= 1", ratio, ratio >= 1)
     figs = _pick(results, case="figure_presets")
     if figs and "result" in figs[0]:
         for name, r in figs[0]["result"].items():
@@ -277,7 +291,7 @@ def ratios(results: list[dict]) -> dict:
     out: dict = {}
     fused = {
         (r["spec"]["vehicle"], r["spec"]["n"]): r["result"]["robot_steps_per_s"]
-        for r in _pick(results, case="scaling", impl="fused")
+        for r in _pick(results, case="scaling", impl="fused", skin=None)
         if "result" in r
     }
     for r in results:
@@ -313,7 +327,7 @@ def plot(results: list[dict], path: Path) -> None:
     }
     for impl, style in styles.items():
         for vehicle in ("point", "rc_truck", "mixed", "uav"):
-            picked = _pick(results, case="scaling", impl=impl, vehicle=vehicle)
+            picked = _pick(results, case="scaling", impl=impl, vehicle=vehicle, skin=None)
             rows = sorted(
                 (r["spec"]["n"], r["result"]["ns_per_robot_step"]) for r in picked if "result" in r
             )

@@ -92,9 +92,10 @@ def test_step_parts_and_transcendentals_report_positive_costs():
     assert all(v > 0 for v in t.values())
 
 
-def test_the_neighbour_list_probe_sums_what_the_cell_sweep_sums():
-    """The Verlet-list probe (benchmarks/verlet.py) is only a fair estimate if its sweep finds
-    every pair the cell sweep finds: the same sums up to the order of the additions."""
+def test_the_neighbour_list_case_sums_what_the_cell_sweep_sums():
+    """The neighbour-list case times the step's own list parts; its numbers mean something
+    only if the list's sweep finds every pair the cell sweep finds: the same sums up to the
+    order of the additions."""
     r = cases.case_neighbour_list({"n": 3000, "steps": 3, "skins": [0.0, 1.0], "repeats": 1})
     assert r["largest_move_per_step_ft"] > 0
     for skin, s in r["skins"].items():
