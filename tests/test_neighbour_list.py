@@ -558,3 +558,36 @@ def test_a_skin_loads(value, skin):
     assert Simulation(BASE).model.neighbour_skin is None  # "auto" by default
     with pytest.raises(ValueError, match=r"engine\.neighbour_skin"):
         replace(sim.model, neighbour_skin=-1.0)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_the_threaded_build_joins_its_parts_into_the_serial_list(name):
+    """The threaded driver lists the cell layers in parts, each into an array of its own
+    (grown when too small: here they start with one slot), and joins them in cell order:
+    the same starts, partners and build positions as the serial build."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from swarmfield.compiled import loop
+
+    model, s0 = setup(name)
+    args, _ = compiled.kernel_args(model, s0, 1)
+    x0, _, act, group, _, _, tb = args
+    rl = list_radius(model, s0)
+    X, ids, grp = loop.gather(x0, act, group)
+    m = act.size
+    ws = loop.new_workspace(m)
+    start, partner, ref = loop.new_list(m)
+    built = loop.list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
+    ok, dense, nx, ny, nz, _, partner, listed = built
+    assert ok and dense and listed
+    want = (start.copy(), partner[: start[m]].copy(), ref.copy())
+    start2, partner2, ref2 = loop.new_list(m)
+    mem = [np.empty(1, dtype=np.int64) for _ in range(5)]
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        partner2 = threaded._listing(
+            pool, 1, mem, nx, ny, nz, tb, rl, ws, start2, np.empty(1, np.int64), ref2
+        )
+    assert all(p.size > 1 for p in mem)  # each part grew
+    assert np.array_equal(start2, want[0])
+    assert np.array_equal(partner2[: start2[m]], want[1])
+    assert np.array_equal(ref2, want[2])

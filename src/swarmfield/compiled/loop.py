@@ -414,6 +414,27 @@ def list_load(lo, hi, X, tb, ws, ref):
 
 
 @driver
+def list_cells(X, ids, grp, tb, rl, ws):
+    """Threaded driver, a build of the neighbour list, part 1 (one work item): the cell list
+    of side rl (ft); returns (ok, dense, nx, ny, nz, mask)."""
+    return cells.build(X, tb.dim, ids, grp, rl, ws)
+
+
+@driver
+def list_some(nx, ny, nz, tb, rl, ws, c0, c1, start, part):
+    """Threaded driver, a build of the neighbour list, part 2: the partners of the robots of
+    cells c0 … c1 − 1 into ``part`` (:func:`swarmfield.neighbors.verlet.listing_part`)."""
+    return verlet.listing_part(tb.dim == 3, nx, ny, nz, rl * rl, ws, c0, c1, start, part)
+
+
+@driver
+def list_join(part, e, off, a0, a1, start, partner, ws, ref):
+    """Threaded driver, a build of the neighbour list, part 3: one part into place
+    (:func:`swarmfield.neighbors.verlet.listing_join`)."""
+    verlet.listing_join(part, e, off, a0, a1, start, partner, ws, ref)
+
+
+@driver
 def list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
     """Threaded driver, step part 1 when the list must be built again (one work item)."""
     return _list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)

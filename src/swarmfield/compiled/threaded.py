@@ -39,14 +39,15 @@ def _splits(total: int, parts: int) -> list[tuple[int, int]]:
 
 
 def _layer_splits(
-    starts: np.ndarray, per_layer: int, layers: int, phase: int, parts: int
+    starts: np.ndarray, per_layer: int, layers: int, phase: int, parts: int, stride: int = 2
 ) -> list[tuple[int, int]]:
-    """The layers 2t + phase of a dense sweep cut into at most ``parts`` contiguous ranges of t
-    holding nearly equal numbers of robots (``starts``: the cell list's bucket starts; a layer
-    is ``per_layer`` cells). A swarm is seldom uniform over its bounding box (a disc is dense
-    in its middle rows), so equal numbers of layers would leave one thread waiting."""
+    """The layers stride·t + phase of a dense sweep (stride 2: one phase; 1: every layer) cut
+    into at most ``parts`` contiguous ranges of t holding nearly equal numbers of robots
+    (``starts``: the cell list's bucket starts; a layer is ``per_layer`` cells). A swarm is
+    seldom uniform over its bounding box (a disc is dense in its middle rows), so equal
+    numbers of layers would leave one thread waiting."""
     edges = starts[np.arange(layers + 1) * per_layer]
-    load = np.diff(edges)[phase::2].astype(np.float64) + 1.0  # + 1: a layer costs a little
+    load = np.diff(edges)[phase::stride].astype(np.float64) + 1.0  # + 1: a layer costs a little
     total = load.size
     parts = max(1, min(parts, total))
     cum = np.concatenate(([0.0], np.cumsum(load)))
@@ -55,6 +56,34 @@ def _layer_splits(
     cuts -= (want - cum[cuts - 1]) < (cum[cuts] - want)
     bounds = [0, *sorted(set(int(c) for c in cuts) - {0, total}), total]
     return [(bounds[j], bounds[j + 1]) for j in range(len(bounds) - 1) if bounds[j + 1] > bounds[j]]
+
+
+def _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start, partner, lref) -> np.ndarray:
+    """A build of the neighbour list after its cell list, on threads: the cell layers cut into
+    ``len(mem)`` ranges of nearly equal numbers of robots, each listed into a part of its own
+    (``mem``: the parts' arrays, kept from one build to the next), then the parts joined in
+    cell order, which is the list the serial build makes. Returns the partner array (a larger
+    one where it had too little room)."""
+    three = tb.dim == 3
+    per = nx * ny if three else nx
+    layers = nz if three else ny
+    splits = _layer_splits(ws.starts, per, layers, 0, len(mem), 1)
+    cuts = [(t0 * per, t1 * per) for t0, t1 in splits]
+    parts = _share(pool, helpers, loop.list_some,
+                   [(nx, ny, nz, tb, rl, ws, c0, c1, start, mem[j])
+                    for j, (c0, c1) in enumerate(cuts)])  # fmt: skip
+    mem[: len(parts)] = [p for p, _ in parts]
+    counts = [int(e) for _, e in parts]
+    total = sum(counts)
+    if partner.size < total:
+        partner = np.empty(total + total // 4, dtype=np.int64)
+    offs = np.cumsum([0, *counts])
+    starts = ws.starts
+    _share(pool, helpers, loop.list_join,
+           [(p, e, int(off), int(starts[c0]), int(starts[c1]), start, partner, ws, lref)
+            for (p, e), off, (c0, c1) in zip(parts, offs[:-1], cuts, strict=True)])  # fmt: skip
+    start[start.size - 1] = total
+    return partner
 
 
 def _share(pool: ThreadPoolExecutor, helpers: int, fn, argsets: list[tuple]) -> list:
@@ -84,18 +113,20 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     m = act.size
     X, ids, grp = loop.gather(x0, act, group)
     XN = np.empty_like(X)
+    items = workers * ITEMS_PER_WORKER
     listed = False
     if listing is None:
         ws = loop.new_workspace(m)
     else:
         ref0, skin, ws, start, partner, lref, listed, nx, ny, nz = listing
         rl = tb.rc + skin
+        room = verlet.FIRST_ROOM * (m // items + 1) + sweep.BUFFER
+        mem = [np.empty(room, dtype=np.int64) for _ in range(items)]  # the parts of a build
         if not listed:
             listed, nx, ny, nz, partner = loop.list_start(ref0, act, ids, grp, tb, rl, ws, start,
                                                           partner, lref)  # fmt: skip
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
-    items = workers * ITEMS_PER_WORKER
     robot_items = _splits(m, items)
     chunk_items = _splits(int(sweep.chunk_tasks(m)), items)
     done = 0
@@ -117,9 +148,11 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                 if keep:
                     ok = dense = True
                 else:
-                    ok, dense, nx, ny, nz, mask, partner, listed = loop.list_rebuild(
-                        X, ids, grp, tb, rl, ws, start, partner, lref
-                    )
+                    ok, dense, nx, ny, nz, mask = loop.list_cells(X, ids, grp, tb, rl, ws)
+                    listed = ok and dense
+                    if listed:
+                        partner = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
+                                           partner, lref)  # fmt: skip
             if not ok:
                 status = loop.STATUS_BAD_POSITION
                 break

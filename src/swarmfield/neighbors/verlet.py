@@ -48,12 +48,49 @@ def listing(three, nx, ny, nz, rl2, ws, start, partner, ref):
     (canonical slots, in the order the cell sweep would screen them), and the positions it
     was built from into ``ref`` (m, 3). Returns the partner array (a new one, when it had too
     little room) and the number of pairs listed."""
-    sp, starts = ws.sp, ws.starts
+    sp = ws.sp
     m = sp.shape[0]
+    partner, e = _list_cells(three, nx, ny, nz, rl2, ws, 0, nx * ny * nz, start, partner, 0)
+    start[m] = e
+    for u in range(m):
+        ref[u, 0] = sp[u, 0]
+        ref[u, 1] = sp[u, 1]
+        ref[u, 2] = sp[u, 2]
+    return partner, e
+
+
+@stage
+def listing_part(three, nx, ny, nz, rl2, ws, c0, c1, start, part):
+    """:func:`listing` of the robots of cells c0 … c1 − 1 only (one work item of a threaded
+    build), into an array of its own (``part``, grown where it has too little room): returns
+    (part, e), the e partners in part[:e], with start[a] counted from part's first slot
+    (:func:`listing_join` puts them in place)."""
+    return _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, part, 0)
+
+
+@stage
+def listing_join(part, e, off, a0, a1, start, partner, ws, ref):
+    """A :func:`listing_part` of the robots a0 … a1 − 1 into partner[off:off + e], their
+    starts moved by off, their build positions into ``ref``: the parts joined in cell order
+    are the list :func:`listing` makes."""
+    for k in range(e):
+        partner[off + k] = part[k]
+    sp = ws.sp
+    for a in range(a0, a1):
+        start[a] += off
+        ref[a, 0] = sp[a, 0]
+        ref[a, 1] = sp[a, 1]
+        ref[a, 2] = sp[a, 2]
+
+
+@inline
+def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
+    """The partners of the robots of cells c0 … c1 − 1 from slot e on, the array grown where it
+    has too little room: returns (partner, next free slot)."""
+    sp, starts = ws.sp, ws.starts
     r_lo = ints(6)
     r_hi = ints(6)
-    e = 0
-    for c in range(nx * ny * nz):
+    for c in range(c0, c1):
         a0 = starts[c]
         a1 = starts[c + 1]
         if a0 == a1:
@@ -68,11 +105,6 @@ def listing(three, nx, ny, nz, rl2, ws, start, partner, ref):
             more[:e] = partner[:e]
             partner = more
         e = _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e)
-    start[m] = e
-    for u in range(m):
-        ref[u, 0] = sp[u, 0]
-        ref[u, 1] = sp[u, 1]
-        ref[u, 2] = sp[u, 2]
     return partner, e
 
 
