@@ -582,10 +582,10 @@ def test_the_threaded_build_joins_its_parts_into_the_serial_list(name):
     assert ok and dense and listed
     want = (start.copy(), partner[: start[m]].copy(), ref.copy())
     start2, partner2, ref2 = loop.new_list(m)
-    mem = [np.empty(1, dtype=np.int64) for _ in range(5)]
+    mem = [np.empty(1, dtype=verlet.PARTNER) for _ in range(5)]
     with ThreadPoolExecutor(max_workers=1) as pool:
         partner2 = threaded._listing(
-            pool, 1, mem, nx, ny, nz, tb, rl, ws, start2, np.empty(1, np.int64), ref2
+            pool, 1, mem, nx, ny, nz, tb, rl, ws, start2, np.empty(1, verlet.PARTNER), ref2
         )
     assert all(p.size > 1 for p in mem)  # each part grew
     assert np.array_equal(start2, want[0])

@@ -76,7 +76,7 @@ def _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start, partner, lref) -
     counts = [int(e) for _, e in parts]
     total = sum(counts)
     if partner.size < total:
-        partner = np.empty(total + total // 4, dtype=np.int64)
+        partner = np.empty(total + total // 4, dtype=verlet.PARTNER)
     offs = np.cumsum([0, *counts])
     starts = ws.starts
     _share(pool, helpers, loop.list_join,
@@ -121,7 +121,7 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
         ref0, skin, ws, start, partner, lref, listed, nx, ny, nz = listing
         rl = tb.rc + skin
         room = verlet.FIRST_ROOM * (m // items + 1) + sweep.BUFFER
-        mem = [np.empty(room, dtype=np.int64) for _ in range(items)]  # the parts of a build
+        mem = [np.empty(room, dtype=verlet.PARTNER) for _ in range(items)]  # the parts of a build
         if not listed:
             listed, nx, ny, nz, partner = loop.list_start(ref0, act, ids, grp, tb, rl, ws, start,
                                                           partner, lref)  # fmt: skip

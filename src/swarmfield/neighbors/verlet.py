@@ -16,7 +16,7 @@ calls only when the build positions travel with the state (the fused step's
 The list keeps the build's layers (rows of cells in 2D, planes in 3D): a pair's second robot
 lies in its first robot's layer or the next one, so the even layers may run on threads, then
 the odd ones, as in :func:`.sweep.dense_layers`. The dense cell layout only (the callers sweep
-a hashed layout's cells directly). Memory: one int64 per listed pair.
+a hashed layout's cells directly). Memory: one int32 per listed pair (:data:`PARTNER`).
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ from swarmfield._scratch import floats, ints, wide_vectors
 from swarmfield.neighbors.cells import MAX_COORD
 from swarmfield.neighbors.sweep import BUFFER, PAIRS, PAIRS4, flush, half_shell
 
+#: The type of a listed partner's slot (a swarm holds at most 10⁷ robots).
+PARTNER = np.int32
 #: Room for this many listed partners per robot at first (the list grows when it needs more).
 FIRST_ROOM = 16
 #: A robot moved "half the skin" at this fraction of s/2 (room for the rounding of positions).
@@ -37,7 +39,7 @@ HALF_SKIN = 0.49
 @inline
 def new_list(m):
     """The list's arrays for m robots: (start (m + 1,), partner, ref (m, 3))."""
-    return (np.zeros(m + 1, dtype=np.int64), np.empty(FIRST_ROOM * m + BUFFER, dtype=np.int64),
+    return (np.zeros(m + 1, dtype=np.int64), np.empty(FIRST_ROOM * m + BUFFER, dtype=PARTNER),
             np.empty((m, 3)))  # fmt: skip
 
 
@@ -101,7 +103,7 @@ def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
             most += r_hi[r] - r_lo[r]
         most *= a1 - a0
         if e + most > partner.size:
-            more = np.empty(max(2 * partner.size, e + most), dtype=np.int64)
+            more = np.empty(max(2 * partner.size, e + most), dtype=PARTNER)
             more[:e] = partner[:e]
             partner = more
         e = _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e)
