@@ -591,3 +591,23 @@ def test_the_threaded_build_joins_its_parts_into_the_serial_list(name):
     assert np.array_equal(start2, want[0])
     assert np.array_equal(partner2[: start2[m]], want[1])
     assert np.array_equal(ref2, want[2])
+
+
+def test_a_returned_ref_is_read_only_and_compiles_nothing_twice(monkeypatch):
+    """The state's ref is a read-only view (the kept list is only valid while nobody writes
+    it), and handing it back never reaches the kernels as a read-only array: numba would
+    compile them once more for that type (seconds, on a fresh machine)."""
+    from swarmfield.compiled import loop
+
+    model, s0 = setup("trucks-2d")
+    a, _ = engine.advance(model, s0, 3)
+    with pytest.raises(ValueError, match="read-only"):
+        a.neighbour_ref[0, 0] = 0.0
+    b, _ = engine.advance(model, a, 3)  # the kept list
+    engine.advance(model, a, 2)  # a branch: the list built again from a's ref
+    monkeypatch.setattr(compiled, "PARALLEL_MIN", SMALL)
+    engine.advance(model, b, 2)
+    engine.advance(model, a, 2)
+    for fn in (loop.kernel_listed, loop.list_start):
+        for sig in fn.signatures:
+            assert not any("readonly" in str(t) for t in sig), (fn, sig)

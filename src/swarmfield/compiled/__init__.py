@@ -80,13 +80,18 @@ class _Static:
         start, partner, ref = loop.new_list(m)
         return (loop.new_workspace(m), start, partner, ref, False, 1, 1, 1)
 
-    def keep_list(self, ws: Any, start: Any, ref: Any, out: tuple, rl: float) -> None:
-        """Keep the neighbour list a call ended with (its ``out``: the kernel's last items)."""
+    def keep_list(self, ws: Any, start: Any, ref: Any, out: tuple, rl: float) -> np.ndarray:
+        """Keep the neighbour list a call ended with (``out``: the kernel's last items), and
+        return the ``neighbour_ref`` for the state: a read-only view of the kernel's array,
+        the very object :meth:`list_for` looks for. (A read-only array handed back to the
+        kernel would be a type of its own, compiled again: :func:`_list_ref` copies one.)"""
         ref_out, partner, listed, nx, ny, nz = out
+        view = ref_out.view()
+        view.setflags(write=False)
         if listed:
-            ref_out.setflags(write=False)
             with self.lock:
-                self.listed = _Listed(ref_out, ws, start, partner, ref, rl, nx, ny, nz)
+                self.listed = _Listed(view, ws, start, partner, ref, rl, nx, ny, nz)
+        return view
 
     def order_for(self, act: np.ndarray, alive: np.ndarray) -> np.ndarray:
         """The live rows ``act`` in the order the last call of this model ended in, where it
@@ -178,12 +183,14 @@ def skin_for(model: Any, tb: plan.Tables, live: int) -> float:
 
 
 def _list_ref(state: Any) -> np.ndarray:
-    """The state's neighbour-list build positions (N, 4), NaN where it has none."""
+    """The state's neighbour-list build positions (N, 4), NaN where it has none; writeable
+    (the kernels are compiled for writeable arrays only)."""
     ref = getattr(state, "neighbour_ref", None)
     n = state.x.shape[0]
     if ref is None or np.shape(ref) != (n, 4):
         return np.full((n, 4), np.nan)
-    return np.ascontiguousarray(ref, dtype=np.float64)
+    ref = np.ascontiguousarray(ref, dtype=np.float64)
+    return ref if ref.flags.writeable else ref.copy()
 
 
 def advance(model: Any, state: Any, n: int) -> tuple:
@@ -225,7 +232,8 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     if skin > 0:
         rl = tb.rc + skin
         lst = st.list_for(state, args[2], args[3], rl)
-        listing = (_list_ref(state), skin, *lst)
+        kept = lst[4]  # then the kernel reads no ref: hand it the array the view is of
+        listing = (state.neighbour_ref.base if kept else _list_ref(state), skin, *lst)
     if workers > 1:
         out = (
             threaded.run(args, workers) if listing is None else threaded.run(args, workers, listing)
@@ -242,8 +250,7 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     _lost_clearance(args, clearance)
     nref = None
     if listing is not None:
-        nref = out[6]
-        st.keep_list(listing[2], listing[3], listing[5], out[6:], rl)
+        nref = st.keep_list(listing[2], listing[3], listing[5], out[6:], rl)
     return x, int(done), nearest, clearance, distances, None, nref
 
 

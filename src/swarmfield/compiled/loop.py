@@ -17,6 +17,10 @@ Two drivers, bitwise the same result:
   work item writes only its own rows, and every robot receives its terms in an order fixed
   by the positions alone.
 
+With the neighbour list (large swarms, :mod:`swarmfield.neighbors.verlet`) the same two:
+:func:`kernel_listed` and the threaded driver with the list's parts (:func:`list_load`,
+:func:`list_cells`, :func:`list_some`, :func:`list_join`, :func:`list_part`).
+
 The pair evaluator is reached as a module attribute (``av.avoidance_pair_eq11``): numba
 caches an entry point that hands a compiled function on only then. The robots are kept
 internally in the last step's canonical (cell) order, so the sort and the
@@ -436,7 +440,9 @@ def list_join(part, e, off, a0, a1, start, partner, ws, ref):
 
 @driver
 def list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
-    """Threaded driver, step part 1 when the list must be built again (one work item)."""
+    """A build of the neighbour list on one thread (cells of side rl, then
+    :func:`~swarmfield.neighbors.verlet.listing`), as :func:`kernel_listed` builds it: for the
+    benchmarks and tests that time or check the parts (the threaded driver lists on threads)."""
     return _list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
 
 

@@ -11,9 +11,15 @@ next work item of a part when it finishes one (:func:`_share`):
    equal numbers of robots, then the odd ones; hashed layout, chunks of robots;
 3. :func:`loop.rows`: the command and vehicle step, robots split into work items.
 
+With the neighbour list (:func:`loop.kernel_listed`), part 1 is :func:`loop.list_load` (the
+positions into the list's slots, robots split into work items) while the list holds, else a
+build: :func:`loop.list_cells` (one work item), then :func:`_listing` (the layers listed in
+parts, the parts joined); part 2 sweeps the list's layers as the cells' (:func:`loop.list_part`).
+
 Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
-positions and rows alone, so the result is bitwise that of :func:`loop.kernel_serial`, whatever
-the number of threads or the split of the work (which follows where the robots are).
+positions and rows alone (with the list: by the positions at its build), so the result is
+bitwise that of :func:`loop.kernel_serial` (:func:`loop.kernel_listed`), whatever the number of
+threads or the split of the work (which follows where the robots are).
 """
 
 from __future__ import annotations
