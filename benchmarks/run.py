@@ -368,6 +368,8 @@ def main(argv: list[str] | None = None) -> int:
     load_before = os.getloadavg()
     results = []
     for spec in plan(args.quick):
+        if spec.get("cache") == "warm":
+            run_case(spec)  # fills the default numba cache if a source change emptied it
         r = run_case(spec)
         results.append(r)
         brief = {k: v for k, v in r.get("result", {}).items() if not isinstance(v, dict)}
