@@ -248,14 +248,36 @@ def test_the_list_follows_the_cell_list_to_rounding(name):
 
 
 def test_the_auto_skin_keeps_a_list_too():
-    """``neighbour_skin = None`` ("auto"): AUTO_SKIN × r_c; the same trajectory to rounding."""
+    """``neighbour_skin = None`` ("auto"): the larger of AUTO_SKIN × r_c and AUTO_STEPS steps
+    at the top speed, at most r_c; the same trajectory to rounding."""
     model, s0 = setup("trucks-2d", None)
     a, _ = engine.advance(model, s0, STEPS)
     b, _ = engine.advance(replace(model, neighbour_skin=0.0), s0, STEPS)
     assert_listed(model, a)
     args, _ = compiled.kernel_args(model, s0, 1)
-    assert list_radius(model, s0) == pytest.approx(args[6].rc * (1.0 + compiled.AUTO_SKIN))
+    rc = args[6].rc
+    step = model.vehicle.max_speed * model.dt  # ft a truck covers in a step at 20 ft/s
+    want = min(max(compiled.AUTO_SKIN * rc, compiled.AUTO_STEPS * step), rc)
+    assert list_radius(model, s0) == pytest.approx(rc + want)
     assert np.abs(a.x - b.x).max() <= TOL_FT
+
+
+@pytest.mark.parametrize(
+    "speed, skin",
+    [(0.5, "fraction"), (20.0, "steps"), (1e6, "cut-off")],
+)
+def test_the_auto_skin_follows_the_top_speed(speed, skin):
+    """Slow vehicles: AUTO_SKIN × r_c; fast ones: AUTO_STEPS steps at the top speed; never
+    more than r_c (a vehicle of 10⁶ ft/s would otherwise list the whole swarm)."""
+    model, s0 = setup("trucks-2d", None)
+    model = replace(model, groups=(replace(model.groups[0], vehicle=replace(
+        model.vehicle, max_speed=speed)),))  # fmt: skip
+    args, _ = compiled.kernel_args(model, s0, 1)
+    rc = args[6].rc
+    got = compiled.skin_for(model, args[6], int(s0.alive.sum()))
+    want = {"fraction": compiled.AUTO_SKIN * rc, "steps": compiled.AUTO_STEPS * speed * model.dt,
+            "cut-off": rc}[skin]  # fmt: skip
+    assert got == pytest.approx(want)
 
 
 def test_no_list_for_few_robots_no_avoidance_or_no_cut_off(monkeypatch):

@@ -102,7 +102,8 @@ class Model:
     sensing: SensingParams | None = None
     #: ``engine.neighbour_skin``: the skin (ft) of the fused step's neighbour list, kept over
     #: steps for large swarms (:mod:`swarmfield.neighbors.verlet`); 0: none (the cell list
-    #: every step); None: :data:`swarmfield.compiled.AUTO_SKIN` × the cut-off.
+    #: every step); None ("auto"): :func:`swarmfield.compiled.skin_for` chooses it (at least
+    #: 0.2 × the cut-off and 8 steps at the fastest vehicle's top speed, at most the cut-off).
     neighbour_skin: float | None = None
 
     def __post_init__(self) -> None:

@@ -36,10 +36,22 @@ ORDER_HINT_MIN = 1024
 #: Live robots from which the step keeps a neighbour list over several steps (a Verlet list,
 #: :mod:`swarmfield.neighbors.verlet`) instead of sorting the robots into cells each step.
 LIST_MIN = 4096
-#: The neighbour list's skin (ft) for ``engine.neighbour_skin = "auto"``, times the cut-off.
+#: ``engine.neighbour_skin = "auto"``: the skin (ft) is at least this fraction of the cut-off,
 AUTO_SKIN = 0.2
+#: and at least the distance (ft) the fastest vehicle covers in this many steps at its top
+#: speed (so that the list lasts ≥ 4 steps: 0.49·s ≥ 4 steps), and at most the cut-off.
+AUTO_STEPS = 8
 
-__all__ = ["AUTO_SKIN", "LIST_MIN", "PARALLEL_MIN", "advance", "kernel_args", "skin_for", "terms"]
+__all__ = [
+    "AUTO_SKIN",
+    "AUTO_STEPS",
+    "LIST_MIN",
+    "PARALLEL_MIN",
+    "advance",
+    "kernel_args",
+    "skin_for",
+    "terms",
+]
 
 
 class _Static:
@@ -175,11 +187,19 @@ def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
 def skin_for(model: Any, tb: plan.Tables, live: int) -> float:
     """The skin (ft) of the neighbour list for ``live`` robots of ``model`` under the tables
     ``tb``; 0: no list (fewer than :data:`LIST_MIN` robots, no avoidance, an infinite cut-off,
-    or ``engine.neighbour_skin = 0``)."""
+    or ``engine.neighbour_skin = 0``). ``"auto"`` (None): the larger of :data:`AUTO_SKIN` × the
+    cut-off and :data:`AUTO_STEPS` steps of the fastest vehicle at its top speed (fast robots
+    outrun a thin skin: the list would be built nearly every step), at most the cut-off (a
+    skin beyond it lists more pairs than the cells screen). For the benchmark swarms (r_c =
+    8.59 ft, 20 ft/s, dt = 10 ms) 1.72 ft; for 5 000 trucks crowded on a ring (r_c = 2.72 ft)
+    1.6 ft, where 0.2 r_c would give 142 ns a robot-step and 1.6 ft 127 (one thread)."""
     if live < LIST_MIN or not tb.avoid_on or not math.isfinite(tb.rc):
         return 0.0
     skin = getattr(model, "neighbour_skin", None)
-    return AUTO_SKIN * tb.rc if skin is None else float(skin)
+    if skin is not None:
+        return float(skin)
+    step = float(np.max(tb.veh["max_speed"] * tb.veh["dt"]))  # ft a robot moves in a step, at most
+    return min(max(AUTO_SKIN * tb.rc, AUTO_STEPS * step), tb.rc)
 
 
 def _list_ref(state: Any) -> np.ndarray:

@@ -342,8 +342,9 @@ class EngineTable(_Table):
     backend: Literal["auto", "numpy", "numba"] = "auto"
     #: The skin (ft) of the fused step's neighbour list for large swarms: the list holds the
     #: pairs within cut-off + skin and is built again when a robot has moved half the skin.
-    #: 0: no list (the cell list every step); "auto": 0.2 × the cut-off. Changes the sums
-    #: only in the order of their additions.
+    #: 0: no list (the cell list every step); "auto": the larger of 0.2 × the cut-off and the
+    #: distance the fastest vehicle covers in 8 steps at its top speed, at most the cut-off.
+    #: Changes the sums only in the order of their additions.
     neighbour_skin: NonNeg | Literal["auto"] = "auto"
 
 
