@@ -548,6 +548,45 @@ def test_a_hashed_cell_layout_sweeps_the_cells_and_matches_skin_zero():
     assert same_bits(part, a)
 
 
+def packed() -> dict:
+    """300 robots within 3 ft of each other: every pair within r_c + skin, so the list would
+    hold ~150 partners a robot, more than verlet.ROOM_MAX."""
+    rng = np.random.default_rng(4)
+    rad = 1.5 * np.sqrt(rng.random(300))
+    th = rng.uniform(-np.pi, np.pi, 300)
+    pos = np.stack([rad * np.cos(th), rad * np.sin(th)], axis=1).tolist()
+    return {
+        "duration": 1.0,
+        "dt": 0.01,
+        "seed": 2,
+        "avoidance": {"tol": AVOID_TOL},
+        "formation": {"d_c": 10.0},
+        "swarm": {"vehicle": "rc_truck", "positions": pos},
+    }
+
+
+def test_a_swarm_too_packed_for_a_list_sweeps_its_cells(monkeypatch):
+    """A list of more than ROOM_MAX partners a robot is not built (it grows as N²): the step
+    sweeps the cells instead, on one thread and on several, and matches skin 0."""
+    sim = Simulation(packed(), overrides=['engine.backend="numba"'])
+    model = replace(sim.model, neighbour_skin=1.0)
+    s0 = sim.state
+    assert verlet.ROOM_MAX * 2 < s0.n  # every robot within r_c + skin of every other
+    a, da = engine.advance(model, s0, 10)
+    b, db = engine.advance(replace(model, neighbour_skin=0.0), s0, 10)
+    assert a.neighbour_ref is not None and np.isnan(a.neighbour_ref).all()  # in no list
+    assert np.abs(a.x - b.x).max() <= TOL_FT
+    np.testing.assert_allclose(da.nearest, db.nearest, rtol=0, atol=TOL_FT)
+    monkeypatch.setattr(compiled, "PARALLEL_MIN", SMALL)
+    most = numba.config.NUMBA_NUM_THREADS
+    try:
+        numba.set_num_threads(min(2, most))
+        c, _ = engine.advance(model, s0, 10)
+    finally:
+        numba.set_num_threads(most)
+    assert same_bits(c, a)
+
+
 # --- the scenario key ----------------------------------------------------------------------------
 
 

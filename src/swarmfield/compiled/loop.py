@@ -180,11 +180,15 @@ def _ref_rows(ref0, act, rl):
 @inline
 def _list_build(P, ids, grp, tb, rl, ws, start, partner, ref):
     """The cell list of side rl (ft) over positions P and, where its layout is dense, the
-    neighbour list within rl. Returns (ok, dense, nx, ny, nz, mask, partner)."""
+    neighbour list within rl. Returns (ok, dense, nx, ny, nz, mask, partner, listed): listed
+    False where the layout is hashed or the list would be too long
+    (:data:`~swarmfield.neighbors.verlet.ROOM_MAX`); then the cells of side rl are swept."""
     ok, dense, nx, ny, nz, mask = cells.build(P, tb.dim, ids, grp, rl, ws)
-    if ok and dense:
-        partner, _ = verlet.listing(tb.dim == 3, nx, ny, nz, rl * rl, ws, start, partner, ref)
-    return ok, dense, nx, ny, nz, mask, partner
+    listed = ok and dense
+    if listed:
+        partner, e = verlet.listing(tb.dim == 3, nx, ny, nz, rl * rl, ws, start, partner, ref)
+        listed = e >= 0
+    return ok, dense, nx, ny, nz, mask, partner, listed
 
 
 @inline
@@ -192,7 +196,8 @@ def _list_begin(X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, 
     """A step's start with the neighbour list: the positions into its slots while no robot
     has moved half the skin (ft) since it was built, else a new build. Returns (ok, dense,
     nx, ny, nz, mask, partner, listed, kept): listed False where the cell layout came out
-    hashed (then the cells of side rl are swept directly), kept True where the list held."""
+    hashed or the list too long (then the cells of side rl are swept directly), kept True
+    where the list held."""
     if listed:
         ok, worst = verlet.load(0, ids.size, X, tb.dim, ws, ref)
         if ok and verlet.stays(worst, skin):
@@ -206,9 +211,7 @@ def _list_begin(X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, 
 def _list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
     """A new build of the neighbour list from X: (ok, dense, nx, ny, nz, mask, partner,
     listed) as :func:`_list_begin`."""
-    ok, dense, nx, ny, nz, mask, partner = _list_build(X, ids, grp, tb, rl, ws, start, partner,
-                                                       ref)  # fmt: skip
-    return ok, dense, nx, ny, nz, mask, partner, ok and dense
+    return _list_build(X, ids, grp, tb, rl, ws, start, partner, ref)
 
 
 @inline
@@ -254,9 +257,8 @@ def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin, ws, start, partne
     if not kept:
         P0, listed = _ref_rows(ref0, act, rl)
         if listed:
-            ok, dense, nx, ny, nz, _, partner = _list_build(P0, ids, grp, tb, rl, ws, start,
-                                                            partner, ref)  # fmt: skip
-            listed = ok and dense
+            _, _, nx, ny, nz, _, partner, listed = _list_build(P0, ids, grp, tb, rl, ws, start,
+                                                               partner, ref)  # fmt: skip
     done = 0
     status = STATUS_OK
     for s in range(n):
@@ -404,9 +406,8 @@ def list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref):
     P0, listed = _ref_rows(ref0, act, rl)
     nx = ny = nz = 1
     if listed:
-        ok, dense, nx, ny, nz, _, partner = _list_build(P0, ids, grp, tb, rl, ws, start,
-                                                        partner, ref)  # fmt: skip
-        listed = ok and dense
+        _, _, nx, ny, nz, _, partner, listed = _list_build(P0, ids, grp, tb, rl, ws, start,
+                                                           partner, ref)  # fmt: skip
     return listed, nx, ny, nz, partner
 
 

@@ -32,6 +32,10 @@ from swarmfield.neighbors.sweep import BUFFER, PAIRS, PAIRS4, flush, half_shell
 PARTNER = np.int32
 #: Room for this many listed partners per robot at first (the list grows when it needs more).
 FIRST_ROOM = 16
+#: Listed partners per robot at most: a swarm packed so densely that it would list more (all
+#: robots within r_c + s of each other, say) is swept through its cells instead, every step,
+#: rather than holding a list of O(N²) pairs.
+ROOM_MAX = 64
 #: A robot moved "half the skin" at this fraction of s/2 (room for the rounding of positions).
 HALF_SKIN = 0.49
 
@@ -49,10 +53,14 @@ def listing(three, nx, ny, nz, rl2, ws, start, partner, ref):
     ``ws`` (:func:`.cells.build` with side ≥ √rl2): robot a's in partner[start[a]:start[a + 1]]
     (canonical slots, in the order the cell sweep would screen them), and the positions it
     was built from into ``ref`` (m, 3). Returns the partner array (a new one, when it had too
-    little room) and the number of pairs listed."""
+    little room) and the number of pairs listed, −1 where the list would hold more than
+    :data:`ROOM_MAX` partners per robot (then there is no list)."""
     sp = ws.sp
     m = sp.shape[0]
-    partner, e = _list_cells(three, nx, ny, nz, rl2, ws, 0, nx * ny * nz, start, partner, 0)
+    partner, e = _list_cells(three, nx, ny, nz, rl2, ws, 0, nx * ny * nz, start, partner, 0,
+                             ROOM_MAX * m + BUFFER)  # fmt: skip
+    if e < 0:
+        return partner, e
     start[m] = e
     for u in range(m):
         ref[u, 0] = sp[u, 0]
@@ -66,8 +74,9 @@ def listing_part(three, nx, ny, nz, rl2, ws, c0, c1, start, part):
     """:func:`listing` of the robots of cells c0 … c1 − 1 only (one work item of a threaded
     build), into an array of its own (``part``, grown where it has too little room): returns
     (part, e), the e partners in part[:e], with start[a] counted from part's first slot
-    (:func:`listing_join` puts them in place)."""
-    return _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, part, 0)
+    (:func:`listing_join` puts them in place); e = −1 as :func:`listing`'s."""
+    room = ROOM_MAX * (ws.starts[c1] - ws.starts[c0]) + BUFFER
+    return _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, part, 0, room)
 
 
 @stage
@@ -86,9 +95,10 @@ def listing_join(part, e, off, a0, a1, start, partner, ws, ref):
 
 
 @inline
-def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
+def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e, room):
     """The partners of the robots of cells c0 … c1 − 1 from slot e on, the array grown where it
-    has too little room: returns (partner, next free slot)."""
+    has too little room: returns (partner, next free slot), or (partner, −1) as soon as the
+    next cell might take the list past ``room`` slots."""
     sp, starts = ws.sp, ws.starts
     r_lo = ints(6)
     r_hi = ints(6)
@@ -102,8 +112,10 @@ def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
         for r in range(1, nr):
             most += r_hi[r] - r_lo[r]
         most *= a1 - a0
+        if e + most > room:
+            return partner, -1
         if e + most > partner.size:
-            more = np.empty(max(2 * partner.size, e + most), dtype=PARTNER)
+            more = np.empty(min(max(2 * partner.size, e + most), room), dtype=PARTNER)
             more[:e] = partner[:e]
             partner = more
         e = _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e)
