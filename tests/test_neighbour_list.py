@@ -491,6 +491,41 @@ def test_a_checkpoint_carries_the_ref_and_resumes_bitwise(tmp_path):
     assert np.abs(bare.state.x - sim.state.x).max() <= TOL_FT
 
 
+def test_a_checkpoint_with_a_ref_of_the_wrong_shape_is_refused(tmp_path):
+    sc = CASES["trucks-2d"]()
+    sim = Simulation(sc)
+    sim.step(3)
+    sim.state = replace(sim.state, neighbour_ref=np.zeros((sim.state.n - 1, 4)))
+    entry = ckpt.save(tmp_path, sim)
+    with pytest.raises(ckpt.CheckpointError, match="neighbour_ref of shape"):
+        ckpt.load(tmp_path, entry, Simulation(sc))
+
+
+def test_a_kept_list_is_not_used_for_a_ref_changed_in_place():
+    """The next call keeps the last call's list only for that call's ref with its values: a
+    ref made writeable and changed gives the bits of a call from a copy of the changed ref."""
+    model, s0 = setup("trucks-2d")
+    a, _ = engine.advance(model, s0, 7)
+    ref = a.neighbour_ref
+    ref.setflags(write=True)  # (the returned copy owns its data: numpy allows it)
+    ref[np.flatnonzero(a.alive)[0], 0] += 3 * model.neighbour_skin  # stale: a build from x
+    got, _ = engine.advance(model, a, 5)
+    want, _ = engine.advance(model, replace(a, neighbour_ref=ref.copy()), 5)
+    assert same_bits(got, want)
+
+
+@pytest.mark.parametrize("skin", [0.0, 1e-9])
+def test_no_skin_or_a_vanishing_one_keeps_no_list(skin):
+    model, s0 = setup("trucks-2d", skin)
+    a, _ = engine.advance(model, s0, 2)
+    assert a.neighbour_ref is None
+
+
+def test_the_model_takes_auto_for_none():
+    model, _ = setup("trucks-2d")
+    assert replace(model, neighbour_skin="auto").neighbour_skin is None
+
+
 RUN_TOML = """\
 name = "listed"
 duration = 0.3
@@ -548,43 +583,65 @@ def test_a_hashed_cell_layout_sweeps_the_cells_and_matches_skin_zero():
     assert same_bits(part, a)
 
 
-def packed() -> dict:
-    """300 robots within 3 ft of each other: every pair within r_c + skin, so the list would
-    hold ~150 partners a robot, more than verlet.ROOM_MAX."""
+def packed(n: int, radius: float, grid: bool = False) -> dict:
+    """``n`` trucks within ``radius`` ft of the origin; with ``grid``, beside 4 000 more on a
+    grid of 4 ft a side around them (a swarm whose density is far from uniform)."""
     rng = np.random.default_rng(4)
-    rad = 1.5 * np.sqrt(rng.random(300))
-    th = rng.uniform(-np.pi, np.pi, 300)
-    pos = np.stack([rad * np.cos(th), rad * np.sin(th)], axis=1).tolist()
+    rad = radius * np.sqrt(rng.random(n))
+    th = rng.uniform(-np.pi, np.pi, n)
+    pos = np.stack([rad * np.cos(th), rad * np.sin(th)], axis=1)
+    if grid:
+        g = np.stack(np.meshgrid(np.arange(80) * 4.0, np.arange(50) * 4.0), -1).reshape(-1, 2)
+        pos = np.concatenate([g - [158.0, 98.0], pos])
     return {
         "duration": 1.0,
         "dt": 0.01,
         "seed": 2,
-        "avoidance": {"tol": AVOID_TOL},
-        "formation": {"d_c": 10.0},
-        "swarm": {"vehicle": "rc_truck", "positions": pos},
+        "formation": {"d_c": 100.0 if grid else 10.0},
+        "swarm": {"vehicle": "rc_truck", "positions": pos.tolist()},
     }
 
 
-def test_a_swarm_too_packed_for_a_list_sweeps_its_cells(monkeypatch):
-    """A list of more than ROOM_MAX partners a robot is not built (it grows as N²): the step
-    sweeps the cells instead, on one thread and on several, and matches skin 0."""
-    sim = Simulation(packed(), overrides=['engine.backend="numba"'])
-    model = replace(sim.model, neighbour_skin=1.0)
-    s0 = sim.state
-    assert verlet.ROOM_MAX * 2 < s0.n  # every robot within r_c + skin of every other
-    a, da = engine.advance(model, s0, 10)
-    b, db = engine.advance(replace(model, neighbour_skin=0.0), s0, 10)
-    assert a.neighbour_ref is not None and np.isnan(a.neighbour_ref).all()  # in no list
-    assert np.abs(a.x - b.x).max() <= TOL_FT
-    np.testing.assert_allclose(da.nearest, db.nearest, rtol=0, atol=TOL_FT)
-    monkeypatch.setattr(compiled, "PARALLEL_MIN", SMALL)
+def threads_agree(model, s0, steps):
+    """The state after ``steps`` from ``s0`` on one thread, checked bitwise against two and
+    three threads (the threaded driver: PARALLEL_MIN lowered)."""
+    one, _ = engine.advance(model, s0, steps)
     most = numba.config.NUMBA_NUM_THREADS
+    old = compiled.PARALLEL_MIN
+    compiled.PARALLEL_MIN = SMALL
     try:
-        numba.set_num_threads(min(2, most))
-        c, _ = engine.advance(model, s0, 10)
+        for k in sorted({2, min(3, most)}):
+            numba.set_num_threads(k)
+            got, _ = engine.advance(model, s0, steps)
+            assert same_bits(got, one), k
     finally:
         numba.set_num_threads(most)
-    assert same_bits(c, a)
+        compiled.PARALLEL_MIN = old
+    return one
+
+
+def test_a_swarm_too_packed_for_a_list_sweeps_its_cells():
+    """A swarm with more than CANDIDATES_MAX cell candidates a robot keeps no list (it would
+    grow as N²): the step sweeps the cells instead, on one thread and on several, and matches
+    skin 0."""
+    sim = Simulation(packed(1000, 1.5), overrides=['engine.backend="numba"'])
+    model = replace(sim.model, neighbour_skin=1.0)
+    s0 = sim.state
+    assert verlet.CANDIDATES_MAX * 2 < s0.n  # every robot within r_c + skin of every other
+    a = threads_agree(model, s0, 5)
+    b, _ = engine.advance(replace(model, neighbour_skin=0.0), s0, 5)
+    assert a.neighbour_ref is not None and np.isnan(a.neighbour_ref).all()  # in no list
+    assert np.abs(a.x - b.x).max() <= TOL_FT
+
+
+def test_a_clump_in_a_sparse_swarm_lists_alike_on_any_number_of_threads():
+    """4 000 trucks on a grid and 400 in a clump of 1.5 ft: whether the swarm keeps a list is
+    decided from all its cells, not per work item, so one, two and three threads agree bit
+    for bit (a per-item rule listed on one thread and refused on two)."""
+    sim = Simulation(packed(400, 1.5, grid=True), overrides=['engine.backend="numba"'])
+    model = replace(sim.model, neighbour_skin=1.0)
+    a = threads_agree(model, sim.state, 6)
+    assert np.isfinite(a.neighbour_ref[a.alive]).all()  # the swarm does keep a list
 
 
 # --- the scenario key ----------------------------------------------------------------------------

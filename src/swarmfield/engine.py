@@ -102,9 +102,9 @@ class Model:
     sensing: SensingParams | None = None
     #: ``engine.neighbour_skin``: the skin (ft) of the fused step's neighbour list, kept over
     #: steps for large swarms (:mod:`swarmfield.neighbors.verlet`); 0: none (the cell list
-    #: every step); None ("auto"): :func:`swarmfield.compiled.skin_for` chooses it (at least
+    #: every step); None or "auto": :func:`swarmfield.compiled.skin_for` chooses it (at least
     #: 0.2 × the cut-off and 8 steps at the fastest vehicle's top speed, at most the cut-off).
-    neighbour_skin: float | None = None
+    neighbour_skin: float | str | None = None
 
     def __post_init__(self) -> None:
         if not self.groups:
@@ -121,7 +121,9 @@ class Model:
         if self.backend not in BACKENDS:
             raise ValueError(f"engine.backend = {self.backend!r}; allowed: {', '.join(BACKENDS)}")
         skin = self.neighbour_skin
-        if skin is not None and not (0.0 <= skin < math.inf):
+        if skin == "auto":
+            object.__setattr__(self, "neighbour_skin", skin := None)
+        if skin is not None and not (isinstance(skin, int | float) and 0.0 <= skin < math.inf):
             raise ValueError(f"engine.neighbour_skin = {skin!r}; allowed: finite ≥ 0 ft, or 'auto'")
         oc = np.asarray(self.obstacle_centers, dtype=np.float64).reshape(-1, self.dim)
         object.__setattr__(self, "obstacle_centers", oc)

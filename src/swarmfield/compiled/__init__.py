@@ -39,13 +39,17 @@ LIST_MIN = 4096
 #: ``engine.neighbour_skin = "auto"``: the skin (ft) is at least this fraction of the cut-off,
 AUTO_SKIN = 0.2
 #: and at least the distance (ft) the fastest vehicle covers in this many steps at its top
-#: speed (so that the list lasts ≥ 4 steps: 0.49·s ≥ 4 steps), and at most the cut-off.
+#: speed (so that the list lasts about 4 steps: 0.49·s ≈ 3.9 steps), and at most the cut-off.
 AUTO_STEPS = 8
+#: A skin below this fraction of the cut-off is no skin (no list): the 2 % of s/2 that the
+#: rebuild criterion keeps in hand must stay far above the rounding of the positions.
+MIN_SKIN = 1e-6
 
 __all__ = [
     "AUTO_SKIN",
     "AUTO_STEPS",
     "LIST_MIN",
+    "MIN_SKIN",
     "PARALLEL_MIN",
     "advance",
     "kernel_args",
@@ -69,41 +73,44 @@ class _Static:
         self.lock = threading.Lock()
 
     def list_for(self, state: Any, act: np.ndarray, group: np.ndarray, rl: float) -> tuple:
-        """The workspace and neighbour-list arrays for a call from ``state`` with the live rows
-        ``act`` (in the order the call gathers them) and list radius rl (ft): (ws, start,
-        partner, ref, kept, nx, ny, nz). ``kept``: they hold the list the last call of this
-        model left, which is the list a build from the state's ``neighbour_ref`` would give —
-        the state is the one that call returned (its ``neighbour_ref`` is that call's, which
-        nobody can change: it is read-only), the live rows in the order it ended in, each in
-        the same group, the same radius. Else fresh arrays (then the call builds the list).
-        The list is handed to one call at a time (two threads stepping one model each get
-        their own)."""
+        """The last arguments of :func:`loop.kernel_listed` for a call from ``state`` with the
+        live rows ``act`` (in the order the call gathers them) and list radius rl (ft): (ref0,
+        ws, start, partner, ref, kept, nx, ny, nz). ``kept``: they hold the list the last call
+        of this model left, which is the list a build from the state's ``neighbour_ref``
+        would give — the state's ``neighbour_ref`` is the one that call returned, with the
+        same values, the live rows are in the order it ended in, each in the same group, the
+        list radius is the same. Else fresh arrays (then the call builds the list). The list
+        is handed to one call at a time (two threads stepping one model each get their own)."""
         with self.lock:
             lst, self.listed = self.listed, None
         if (
             lst is not None
             and state.neighbour_ref is lst.ref_out
-            and act is self.order
+            and act is lst.order
             and lst.rl == rl
             and np.array_equal(group[act], lst.ws.stab)
+            and np.array_equal(state.neighbour_ref, lst.ref_in, equal_nan=True)
         ):
-            return (lst.ws, lst.start, lst.partner, lst.ref, True, lst.nx, lst.ny, lst.nz)
+            return (lst.ref_in, lst.ws, lst.start, lst.partner, lst.ref, True, lst.nx, lst.ny,
+                    lst.nz)  # fmt: skip
         m = act.size
         start, partner, ref = loop.new_list(m)
-        return (loop.new_workspace(m), start, partner, ref, False, 1, 1, 1)
+        return (_list_ref(state), loop.new_workspace(m), start, partner, ref, False, 1, 1, 1)
 
-    def keep_list(self, ws: Any, start: Any, ref: Any, out: tuple, rl: float) -> np.ndarray:
-        """Keep the neighbour list a call ended with (``out``: the kernel's last items), and
-        return the ``neighbour_ref`` for the state: a read-only view of the kernel's array,
-        the very object :meth:`list_for` looks for. (A read-only array handed back to the
-        kernel would be a type of its own, compiled again: :func:`_list_ref` copies one.)"""
-        ref_out, partner, listed, nx, ny, nz = out
-        view = ref_out.view()
-        view.setflags(write=False)
+    def keep_list(self, ws: Any, start: Any, ref: Any, order: Any, out: tuple, rl: float) -> Any:
+        """Keep the neighbour list a call ended with (``order``: the live rows as it ended;
+        ``out``: the kernel's last items), and return the ``neighbour_ref`` for the state: a
+        read-only copy of the kernel's array, the very object :meth:`list_for` looks for (the
+        kernel's own array stays here: a read-only array handed to a kernel would be a type of
+        its own, compiled again)."""
+        ref_in, partner, listed, nx, ny, nz = out
+        ref_out = ref_in.copy()
+        ref_out.setflags(write=False)
         if listed:
             with self.lock:
-                self.listed = _Listed(view, ws, start, partner, ref, rl, nx, ny, nz)
-        return view
+                self.listed = _Listed(ref_out, ref_in, order, ws, start, partner, ref, rl, nx,
+                                      ny, nz)  # fmt: skip
+        return ref_out
 
     def order_for(self, act: np.ndarray, alive: np.ndarray) -> np.ndarray:
         """The live rows ``act`` in the order the last call of this model ended in, where it
@@ -139,6 +146,8 @@ class _Listed(NamedTuple):
     """A neighbour list as a call left it (:meth:`_Static.list_for`)."""
 
     ref_out: np.ndarray  # the neighbour_ref the call returned
+    ref_in: np.ndarray  # its values, for the next call's kernel (writeable, never handed out)
+    order: np.ndarray  # the live rows as the call ended
     ws: Any  # its workspace (canonical order of the list's build)
     start: np.ndarray
     partner: np.ndarray
@@ -187,19 +196,18 @@ def kernel_args(model: Any, state: Any, n: int) -> tuple[tuple, np.ndarray]:
 def skin_for(model: Any, tb: plan.Tables, live: int) -> float:
     """The skin (ft) of the neighbour list for ``live`` robots of ``model`` under the tables
     ``tb``; 0: no list (fewer than :data:`LIST_MIN` robots, no avoidance, an infinite cut-off,
-    or ``engine.neighbour_skin = 0``). ``"auto"`` (None): the larger of :data:`AUTO_SKIN` × the
-    cut-off and :data:`AUTO_STEPS` steps of the fastest vehicle at its top speed (fast robots
-    outrun a thin skin: the list would be built nearly every step), at most the cut-off (a
-    skin beyond it lists more pairs than the cells screen). For the benchmark swarms (r_c =
-    8.59 ft, 20 ft/s, dt = 10 ms) 1.72 ft; for 5 000 trucks crowded on a ring (r_c = 2.72 ft)
-    1.6 ft, where 0.2 r_c would give 142 ns a robot-step and 1.6 ft 127 (one thread)."""
+    or ``engine.neighbour_skin`` below :data:`MIN_SKIN` × the cut-off, 0 included). ``"auto"``
+    (None): the larger of :data:`AUTO_SKIN` × the cut-off and :data:`AUTO_STEPS` steps of the
+    fastest vehicle at its top speed (fast robots outrun a thin skin: the list would be built
+    nearly every step), at most the cut-off (a skin beyond it lists more pairs than the cells
+    screen); docs/performance.md has the measurements behind it."""
     if live < LIST_MIN or not tb.avoid_on or not math.isfinite(tb.rc):
         return 0.0
     skin = getattr(model, "neighbour_skin", None)
-    if skin is not None:
-        return float(skin)
-    step = float(np.max(tb.veh["max_speed"] * tb.veh["dt"]))  # ft a robot moves in a step, at most
-    return min(max(AUTO_SKIN * tb.rc, AUTO_STEPS * step), tb.rc)
+    if skin is None:
+        step = float(np.max(tb.veh["max_speed"] * tb.veh["dt"]))  # ft a robot moves in a step
+        skin = min(max(AUTO_SKIN * tb.rc, AUTO_STEPS * step), tb.rc)
+    return float(skin) if skin >= MIN_SKIN * tb.rc else 0.0
 
 
 def _list_ref(state: Any) -> np.ndarray:
@@ -251,10 +259,9 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     listing = None
     if skin > 0:
         rl = tb.rc + skin
-        lst = st.list_for(state, args[2], args[3], rl)
-        kept = lst[4]  # then the kernel reads no ref: hand it the array the view is of
-        listing = (state.neighbour_ref.base if kept else _list_ref(state), skin, *lst)
-    if workers > 1:
+        ref0, *lst = st.list_for(state, args[2], args[3], rl)
+        listing = (ref0, skin, *lst)
+    if workers > 1:  # (without the list, the two-argument call the threaded driver always had)
         out = (
             threaded.run(args, workers) if listing is None else threaded.run(args, workers, listing)
         )
@@ -270,7 +277,7 @@ def advance(model: Any, state: Any, n: int) -> tuple:
     _lost_clearance(args, clearance)
     nref = None
     if listing is not None:
-        nref = st.keep_list(listing[2], listing[3], listing[5], out[6:], rl)
+        nref = st.keep_list(listing[2], listing[3], listing[5], order, out[6:], rl)
     return x, int(done), nearest, clearance, distances, None, nref
 
 

@@ -181,13 +181,12 @@ def _ref_rows(ref0, act, rl):
 def _list_build(P, ids, grp, tb, rl, ws, start, partner, ref):
     """The cell list of side rl (ft) over positions P and, where its layout is dense, the
     neighbour list within rl. Returns (ok, dense, nx, ny, nz, mask, partner, listed): listed
-    False where the layout is hashed or the list would be too long
-    (:data:`~swarmfield.neighbors.verlet.ROOM_MAX`); then the cells of side rl are swept."""
+    False where the layout is hashed or too packed for a list
+    (:func:`~swarmfield.neighbors.verlet.fits`); then the cells of side rl are swept."""
     ok, dense, nx, ny, nz, mask = cells.build(P, tb.dim, ids, grp, rl, ws)
-    listed = ok and dense
+    listed = ok and dense and verlet.fits(tb.dim == 3, nx, ny, nz, ws)
     if listed:
-        partner, e = verlet.listing(tb.dim == 3, nx, ny, nz, rl * rl, ws, start, partner, ref)
-        listed = e >= 0
+        partner, _ = verlet.listing(tb.dim == 3, nx, ny, nz, rl * rl, ws, start, partner, ref)
     return ok, dense, nx, ny, nz, mask, partner, listed
 
 
@@ -202,16 +201,9 @@ def _list_begin(X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, 
         ok, worst = verlet.load(0, ids.size, X, tb.dim, ws, ref)
         if ok and verlet.stays(worst, skin):
             return True, True, nx, ny, nz, 0, partner, True, True
-    ok, dense, nx, ny, nz, mask, partner, listed = _list_rebuild(X, ids, grp, tb, rl, ws, start,
-                                                                 partner, ref)  # fmt: skip
+    ok, dense, nx, ny, nz, mask, partner, listed = _list_build(X, ids, grp, tb, rl, ws, start,
+                                                               partner, ref)  # fmt: skip
     return ok, dense, nx, ny, nz, mask, partner, listed, False
-
-
-@inline
-def _list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
-    """A new build of the neighbour list from X: (ok, dense, nx, ny, nz, mask, partner,
-    listed) as :func:`_list_begin`."""
-    return _list_build(X, ids, grp, tb, rl, ws, start, partner, ref)
 
 
 @inline
@@ -421,8 +413,11 @@ def list_load(lo, hi, X, tb, ws, ref):
 @driver
 def list_cells(X, ids, grp, tb, rl, ws):
     """Threaded driver, a build of the neighbour list, part 1 (one work item): the cell list
-    of side rl (ft); returns (ok, dense, nx, ny, nz, mask)."""
-    return cells.build(X, tb.dim, ids, grp, rl, ws)
+    of side rl (ft); returns (ok, dense, nx, ny, nz, mask, listed), listed where the layout is
+    dense and :func:`~swarmfield.neighbors.verlet.fits`."""
+    ok, dense, nx, ny, nz, mask = cells.build(X, tb.dim, ids, grp, rl, ws)
+    listed = ok and dense and verlet.fits(tb.dim == 3, nx, ny, nz, ws)
+    return ok, dense, nx, ny, nz, mask, listed
 
 
 @driver
@@ -444,7 +439,7 @@ def list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
     """A build of the neighbour list on one thread (cells of side rl, then
     :func:`~swarmfield.neighbors.verlet.listing`), as :func:`kernel_listed` builds it: for the
     benchmarks and tests that time or check the parts (the threaded driver lists on threads)."""
-    return _list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
+    return _list_build(X, ids, grp, tb, rl, ws, start, partner, ref)
 
 
 @driver

@@ -69,8 +69,7 @@ def _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start, partner, lref) -
     ``len(mem)`` ranges of nearly equal numbers of robots, each listed into a part of its own
     (``mem``: the parts' arrays, kept from one build to the next), then the parts joined in
     cell order, which is the list the serial build makes. Returns the partner array (a larger
-    one where it had too little room), or None where the list would hold more than
-    ``verlet.ROOM_MAX`` partners per robot."""
+    one where it had too little room)."""
     three = tb.dim == 3
     per = nx * ny if three else nx
     layers = nz if three else ny
@@ -81,8 +80,6 @@ def _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start, partner, lref) -
                     for j, (c0, c1) in enumerate(cuts)])  # fmt: skip
     mem[: len(parts)] = [p for p, _ in parts]
     counts = [int(e) for _, e in parts]
-    if min(counts) < 0:  # too long a list (verlet.ROOM_MAX): none
-        return None
     total = sum(counts)
     if partner.size < total:
         partner = np.empty(total + total // 4, dtype=verlet.PARTNER)
@@ -157,13 +154,10 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                 if keep:
                     ok = dense = True
                 else:
-                    ok, dense, nx, ny, nz, mask = loop.list_cells(X, ids, grp, tb, rl, ws)
-                    listed = ok and dense
+                    ok, dense, nx, ny, nz, mask, listed = loop.list_cells(X, ids, grp, tb, rl, ws)
                     if listed:
-                        got = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
-                                       partner, lref)  # fmt: skip
-                        listed = got is not None
-                        partner = partner if got is None else got
+                        partner = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
+                                           partner, lref)  # fmt: skip
             if not ok:
                 status = loop.STATUS_BAD_POSITION
                 break

@@ -32,10 +32,11 @@ from swarmfield.neighbors.sweep import BUFFER, PAIRS, PAIRS4, flush, half_shell
 PARTNER = np.int32
 #: Room for this many listed partners per robot at first (the list grows when it needs more).
 FIRST_ROOM = 16
-#: Listed partners per robot at most: a swarm packed so densely that it would list more (all
-#: robots within r_c + s of each other, say) is swept through its cells instead, every step,
-#: rather than holding a list of O(N²) pairs.
-ROOM_MAX = 64
+#: Half-shell cell candidates per robot, on average over the swarm, at most for a list
+#: (:func:`fits`): a swarm packed more densely (all robots within r_c + s of each other, say)
+#: would list O(N²) pairs; it is swept through its cells instead. A uniform swarm at the
+#: benchmarks' density has ≈ 42 (2D) and ≈ 105 (3D) a robot at the auto skin.
+CANDIDATES_MAX = 256
 #: A robot moved "half the skin" at this fraction of s/2 (room for the rounding of positions).
 HALF_SKIN = 0.49
 
@@ -53,14 +54,10 @@ def listing(three, nx, ny, nz, rl2, ws, start, partner, ref):
     ``ws`` (:func:`.cells.build` with side ≥ √rl2): robot a's in partner[start[a]:start[a + 1]]
     (canonical slots, in the order the cell sweep would screen them), and the positions it
     was built from into ``ref`` (m, 3). Returns the partner array (a new one, when it had too
-    little room) and the number of pairs listed, −1 where the list would hold more than
-    :data:`ROOM_MAX` partners per robot (then there is no list)."""
+    little room) and the number of pairs listed. (The caller checks :func:`fits` first.)"""
     sp = ws.sp
     m = sp.shape[0]
-    partner, e = _list_cells(three, nx, ny, nz, rl2, ws, 0, nx * ny * nz, start, partner, 0,
-                             ROOM_MAX * m + BUFFER)  # fmt: skip
-    if e < 0:
-        return partner, e
+    partner, e = _list_cells(three, nx, ny, nz, rl2, ws, 0, nx * ny * nz, start, partner, 0)
     start[m] = e
     for u in range(m):
         ref[u, 0] = sp[u, 0]
@@ -74,9 +71,26 @@ def listing_part(three, nx, ny, nz, rl2, ws, c0, c1, start, part):
     """:func:`listing` of the robots of cells c0 … c1 − 1 only (one work item of a threaded
     build), into an array of its own (``part``, grown where it has too little room): returns
     (part, e), the e partners in part[:e], with start[a] counted from part's first slot
-    (:func:`listing_join` puts them in place); e = −1 as :func:`listing`'s."""
-    room = ROOM_MAX * (ws.starts[c1] - ws.starts[c0]) + BUFFER
-    return _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, part, 0, room)
+    (:func:`listing_join` puts them in place)."""
+    return _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, part, 0)
+
+
+@stage
+def fits(three, nx, ny, nz, ws):
+    """Whether the dense cell list in ``ws`` may be listed: its robots have at most
+    :data:`CANDIDATES_MAX` half-shell candidates each on average (the pairs a list could hold
+    at most). Decided from the cells alone, so the same for any split of the listing over
+    threads."""
+    starts = ws.starts
+    r_lo = ints(6)
+    r_hi = ints(6)
+    total = 0.0
+    for c in range(nx * ny * nz):
+        a0 = starts[c]
+        a1 = starts[c + 1]
+        if a0 < a1:
+            total += (a1 - a0) * _candidates(c, three, nx, ny, nz, starts, r_lo, r_hi)[2]
+    return total <= CANDIDATES_MAX * float(starts[nx * ny * nz])
 
 
 @stage
@@ -95,10 +109,21 @@ def listing_join(part, e, off, a0, a1, start, partner, ws, ref):
 
 
 @inline
-def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e, room):
+def _candidates(c, three, nx, ny, nz, starts, r_lo, r_hi):
+    """The half shell of nonempty dense cell c (:func:`.sweep.half_shell`: hi0, nr, and the
+    ranges in r_lo, r_hi) and the candidates of its first robot (the most pairs any robot of
+    the cell can list): (hi0, nr, most)."""
+    hi0, nr = half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi)
+    most = hi0 - starts[c]
+    for r in range(1, nr):
+        most += r_hi[r] - r_lo[r]
+    return hi0, nr, most
+
+
+@inline
+def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
     """The partners of the robots of cells c0 … c1 − 1 from slot e on, the array grown where it
-    has too little room: returns (partner, next free slot), or (partner, −1) as soon as the
-    next cell might take the list past ``room`` slots."""
+    has too little room: returns (partner, next free slot)."""
     sp, starts = ws.sp, ws.starts
     r_lo = ints(6)
     r_hi = ints(6)
@@ -107,15 +132,10 @@ def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e, room):
         a1 = starts[c + 1]
         if a0 == a1:
             continue
-        hi0, nr = half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi)
-        most = hi0 - a0  # the most pairs this cell's robots can list
-        for r in range(1, nr):
-            most += r_hi[r] - r_lo[r]
-        most *= a1 - a0
-        if e + most > room:
-            return partner, -1
+        hi0, nr, most = _candidates(c, three, nx, ny, nz, starts, r_lo, r_hi)
+        most *= a1 - a0  # the most pairs this cell's robots can list
         if e + most > partner.size:
-            more = np.empty(min(max(2 * partner.size, e + most), room), dtype=PARTNER)
+            more = np.empty(max(2 * partner.size, e + most), dtype=PARTNER)
             more[:e] = partner[:e]
             partner = more
         e = _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e)
@@ -267,4 +287,3 @@ def list_sweep(term, lane, table, three, nx, ny, nz, rc2, ws, start, partner):
     for phase in range(2):
         list_layers(term, lane, table, phase, 0, (layers - phase + 1) // 2, three, nx, ny, rc2,
                     ws, start, partner)  # fmt: skip
-    return 0

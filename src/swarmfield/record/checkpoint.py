@@ -64,16 +64,14 @@ def save(run_dir: str | Path, sim: Simulation) -> dict[str, Any]:
     s = sim.state
     name = f"{CHECKPOINT_DIR}/step-{s.step:012d}.npz"
     buf = io.BytesIO()
-    sensed = {
+    optional = {
         k: np.ascontiguousarray(getattr(s, k), dtype=np.float64)
-        for k in SENSING_KEYS
+        for k in (*SENSING_KEYS, NEIGHBOUR_KEY)
         if getattr(s, k) is not None
     }
-    if s.neighbour_ref is not None:
-        sensed["neighbour_ref"] = np.ascontiguousarray(s.neighbour_ref, dtype=np.float64)
     np.savez(
         buf,
-        **sensed,
+        **optional,
         format=np.array(FORMAT),
         step=np.int64(s.step),
         ids=np.ascontiguousarray(s.ids, dtype=np.int64),
