@@ -13,6 +13,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -373,8 +374,9 @@ def case_vectorisation(spec: dict) -> dict:
     sim = Simulation(swarm_scenario(spec.get("n", 1000), "rc_truck"))
     model = replace(sim.model, backend="numba")
     engine.advance(model, sim.state, 1)
-    compiled.LIST_MIN = 1  # and the neighbour list's stages (the swarm is below LIST_MIN)
-    engine.advance(model, sim.state, 1)
+    least, compiled.LIST_MIN = compiled.LIST_MIN, 1  # and the neighbour list's stages (the
+    engine.advance(model, sim.state, 1)  # swarm is below LIST_MIN)
+    compiled.LIST_MIN = least
     out: dict = {}
     hot = {
         "lanes.batch (per-robot pass: eq. 15/16, the truck)": lanes.batch,
@@ -508,16 +510,64 @@ def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
     sums = np.empty_like(want)
     sums[ws.sid] = ws.acc  # by row, to compare with the cell sweep's sums
     t_step = _timed(step, reps)[0]
+    t_threads = _timed(_rebuild_on_threads(X, ids, grp, tb, rl, ws, start, lst, ref), reps)[0]
     every = max(1.0, loop.verlet.HALF_SKIN * skin / moved) if moved > 0 else math.inf
     return {
         "listed_pairs_per_robot": start[n] / n,
         "list_sweep_ns": t_step * ns,
         "rebuild_ns": t_rebuild * ns,
+        "rebuild_on_two_threads_ns": t_threads * ns,
         "rebuild_every_steps": every,
         "list_ns_per_step": (t_step + t_rebuild / every) * ns,
         "saved_ns_per_step": (t_cells - t_step - t_rebuild / every) * ns,
         "largest_difference_from_the_cell_sweep": float(np.abs(sums - want)[:, :3].max()),
     }
+
+
+def _rebuild_on_threads(X, ids, grp, tb, rl, ws, start, partner, ref) -> Callable[[], None]:
+    """The threaded driver's rebuild of the list as a call: the cell list, then the listing in
+    parts on the calling thread and one pool thread (``threaded._listing``), with the parts'
+    arrays kept from one rebuild to the next, as the driver keeps them within a call."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from swarmfield.compiled import loop, threaded
+
+    mem = [np.empty(16 * X.shape[0] // 4 + 256, dtype=loop.verlet.PARTNER) for _ in range(4)]
+    pool = ThreadPoolExecutor(max_workers=1)
+
+    def rebuild() -> None:
+        _, _, nx, ny, nz, _, _ = loop.list_cells(X, ids, grp, tb, rl, ws)
+        threaded._listing(pool, 1, mem, nx, ny, nz, tb, rl, ws, start, partner, ref)
+
+    return rebuild
+
+
+def case_skins(spec: dict) -> dict:
+    """ns per robot-step of N rc_trucks on a ring (``avoidance.distance = "auto"``: crowded)
+    for each ``engine.neighbour_skin`` of ``skins`` (ft, "auto", 0 = no list), on one thread,
+    in calls of 10 steps after ``warm_steps`` steps (the swarm settled on its ring)."""
+    from swarmfield import compiled
+
+    with _one_thread():
+        n = spec.get("n", 5000)
+        sc = swarm_scenario(n, "rc_truck", duration=20.0)
+        sc["avoidance"] = {**sc.get("avoidance", {}), "distance": "auto"}
+        sim = Simulation(sc)
+        s0, _ = engine.advance(sim.model, sim.state, spec.get("warm_steps", 200))
+        args, _ = compiled.kernel_args(sim.model, s0, 1)
+        out: dict = {"n": n, "cut_off_ft": args[6].rc, "ns_per_robot_step": {}}
+        for skin in spec.get("skins", [0, "auto", 0.5, 1.0, 1.6]):
+            model = replace(sim.model, neighbour_skin=skin)
+
+            def calls(model=model):
+                s = s0
+                for _ in range(10):
+                    s, _ = engine.advance(model, s, 10)
+
+            out["ns_per_robot_step"][str(skin)] = (
+                _timed(calls, spec.get("repeats", 3))[0] / (n * 100) * 1e9
+            )
+        return out
 
 
 def case_first_call(spec: dict) -> dict:
@@ -554,6 +604,7 @@ CASES = {
     "vectorisation": case_vectorisation,
     "first_call": case_first_call,
     "neighbour_list": case_neighbour_list,
+    "skins": case_skins,
 }
 
 

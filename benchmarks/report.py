@@ -80,6 +80,7 @@ def main() -> None:
             "transcendentals",
             "vectorisation",
             "neighbour_list",
+            "skins",
         ):
             print(json.dumps(c["spec"]), json.dumps(c.get("result"), default=float), "\n")
     print(json.dumps(report["cli"], indent=1), "\n")

@@ -86,6 +86,7 @@ def plan(quick: bool) -> list[dict]:
     cases.append({"case": "step_parts", "n": 10_000 if quick else 100_000})
     cases.append({"case": "transcendentals", "n": 200_000 if quick else 1_000_000})
     cases.append({"case": "neighbour_list", "n": 10_000 if quick else 100_000})
+    cases.append({"case": "skins", "n": 5_000, "warm_steps": 50 if quick else 200})
     if not quick:
         cases.append({"case": "vectorisation", "cache": "cold"})
     for n in [100] if quick else [10, 100, 1_000]:

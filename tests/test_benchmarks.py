@@ -92,6 +92,13 @@ def test_step_parts_and_transcendentals_report_positive_costs():
     assert all(v > 0 for v in t.values())
 
 
+def test_the_skins_case_times_each_skin():
+    r = cases.case_skins({"n": 4100, "warm_steps": 2, "skins": [0, "auto"], "repeats": 1})
+    assert r["cut_off_ft"] > 0
+    assert set(r["ns_per_robot_step"]) == {"0", "auto"}
+    assert all(v > 0 for v in r["ns_per_robot_step"].values())
+
+
 def test_the_neighbour_list_case_sums_what_the_cell_sweep_sums():
     """The neighbour-list case times the step's own list parts; its numbers mean something
     only if the list's sweep finds every pair the cell sweep finds: the same sums up to the
