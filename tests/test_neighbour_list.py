@@ -729,3 +729,44 @@ def test_a_returned_ref_is_read_only_and_compiles_nothing_twice(monkeypatch):
     for fn in (loop.kernel_listed, loop.list_start):
         for sig in fn.signatures:
             assert not any("readonly" in str(t) for t in sig), (fn, sig)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), reach=st.floats(0.0, 1.0))
+def test_every_pair_within_the_cut_off_is_listed_while_no_robot_moved_half_the_skin(seed, reach):
+    """The list's invariant, directly: built at positions P0, it holds every pair within r_c
+    at any P1 with every robot within HALF_SKIN·s of where it was (here each moved by up to
+    ``reach`` × that, half of them straight at a neighbour)."""
+    from swarmfield.compiled import loop
+
+    model, s0 = setup("trucks-2d")
+    args, _ = compiled.kernel_args(model, s0, 1)
+    x0, _, act, group, _, _, tb = args
+    skin = model.neighbour_skin
+    X, ids, grp = loop.gather(x0, act, group)
+    m = act.size
+    ws = loop.new_workspace(m)
+    start, partner, ref = loop.new_list(m)
+    ok, dense, *_, partner, listed = loop.list_rebuild(
+        X, ids, grp, tb, tb.rc + skin, ws, start, partner, ref
+    )
+    assert ok and dense and listed
+    rows = ws.sid
+    have = {
+        (min(rows[a], rows[s]), max(rows[a], rows[s]))
+        for a in range(m)
+        for s in partner[start[a] : start[a + 1]]
+    }
+    rng = np.random.default_rng(seed)
+    p0 = X[:, :2]
+    step = verlet.HALF_SKIN * skin * reach * (1 - 1e-9)
+    move = rng.normal(size=(m, 2))
+    near = np.argsort(np.hypot(*(p0[:, None] - p0[None, :]).transpose(2, 0, 1)), axis=1)[:, 1]
+    toward = rng.random(m) < 0.5  # half of them head for their nearest neighbour
+    move[toward] = p0[near[toward]] - p0[toward]
+    move *= step / np.maximum(np.hypot(*move.T), 1e-300)[:, None]
+    p1 = p0 + move
+    d = np.hypot(*(p1[:, None] - p1[None, :]).transpose(2, 0, 1))
+    a_, b_ = np.nonzero(np.triu(d <= tb.rc, 1))
+    want = {(min(ids[i], ids[j]), max(ids[i], ids[j])) for i, j in zip(a_, b_, strict=True)}
+    assert want <= have, sorted(want - have)[:5]
