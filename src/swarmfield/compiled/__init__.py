@@ -89,7 +89,7 @@ class _Static:
             and act is lst.order
             and lst.rl == rl
             and np.array_equal(group[act], lst.ws.stab)
-            and np.array_equal(state.neighbour_ref, lst.ref_in, equal_nan=True)
+            and np.array_equal(state.neighbour_ref.view(np.int64), lst.ref_in.view(np.int64))
         ):
             return (lst.ref_in, lst.ws, lst.start, lst.partner, lst.ref, True, lst.nx, lst.ny,
                     lst.nz)  # fmt: skip
