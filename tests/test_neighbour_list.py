@@ -622,8 +622,8 @@ def threads_agree(model, s0, steps):
 
 def test_a_swarm_too_packed_for_a_list_sweeps_its_cells():
     """A swarm with more than CANDIDATES_MAX cell candidates a robot keeps no list (it would
-    grow as N²): the step sweeps the cells instead, on one thread and on several, and matches
-    skin 0."""
+    grow as N²): its step is the step without a list, bit for bit, on one thread and on
+    several."""
     sim = Simulation(packed(1000, 1.5), overrides=['engine.backend="numba"'])
     model = replace(sim.model, neighbour_skin=1.0)
     s0 = sim.state
@@ -631,7 +631,7 @@ def test_a_swarm_too_packed_for_a_list_sweeps_its_cells():
     a = threads_agree(model, s0, 5)
     b, _ = engine.advance(replace(model, neighbour_skin=0.0), s0, 5)
     assert a.neighbour_ref is not None and np.isnan(a.neighbour_ref).all()  # in no list
-    assert np.abs(a.x - b.x).max() <= TOL_FT
+    assert same_bits(replace(a, neighbour_ref=None), b)
 
 
 def test_a_clump_in_a_sparse_swarm_lists_alike_on_any_number_of_threads():

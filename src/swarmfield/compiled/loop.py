@@ -181,13 +181,26 @@ def _ref_rows(ref0, act, rl):
 def _list_build(P, ids, grp, tb, rl, ws, start, partner, ref):
     """The cell list of side rl (ft) over positions P and, where its layout is dense, the
     neighbour list within rl. Returns (ok, dense, nx, ny, nz, mask, partner, listed): listed
-    False where the layout is hashed or too packed for a list
-    (:func:`~swarmfield.neighbors.verlet.fits`); then the cells of side rl are swept."""
-    ok, dense, nx, ny, nz, mask = cells.build(P, tb.dim, ids, grp, rl, ws)
-    listed = ok and dense and verlet.fits(tb.dim == 3, nx, ny, nz, ws)
+    False where the layout is hashed (then the step sweeps these cells) or too packed for a
+    list (:func:`_cells_at`)."""
+    ok, dense, nx, ny, nz, mask, listed = _cells_at(P, ids, grp, tb, rl, ws)
     if listed:
         partner, _ = verlet.listing(tb.dim == 3, nx, ny, nz, rl * rl, ws, start, partner, ref)
     return ok, dense, nx, ny, nz, mask, partner, listed
+
+
+@inline
+def _cells_at(P, ids, grp, tb, rl, ws):
+    """The cell list of side rl (ft) over positions P, and whether to list it (a dense layout
+    that :func:`~swarmfield.neighbors.verlet.fits`): (ok, dense, nx, ny, nz, mask, listed).
+    A swarm too packed for a list gets the cell list a step without one has instead (side
+    r_c: :func:`.cells.cell_side`), so its step is that step, bit for bit."""
+    ok, dense, nx, ny, nz, mask = cells.build(P, tb.dim, ids, grp, rl, ws)
+    listed = ok and dense and verlet.fits(tb.dim == 3, nx, ny, nz, ws)
+    if ok and dense and not listed:
+        side = cells.cell_side(tb.rc, ids.size)
+        ok, dense, nx, ny, nz, mask = cells.build(P, tb.dim, ids, grp, side, ws)
+    return ok, dense, nx, ny, nz, mask, listed
 
 
 @inline
@@ -413,11 +426,9 @@ def list_load(lo, hi, X, tb, ws, ref):
 @driver
 def list_cells(X, ids, grp, tb, rl, ws):
     """Threaded driver, a build of the neighbour list, part 1 (one work item): the cell list
-    of side rl (ft); returns (ok, dense, nx, ny, nz, mask, listed), listed where the layout is
-    dense and :func:`~swarmfield.neighbors.verlet.fits`."""
-    ok, dense, nx, ny, nz, mask = cells.build(X, tb.dim, ids, grp, rl, ws)
-    listed = ok and dense and verlet.fits(tb.dim == 3, nx, ny, nz, ws)
-    return ok, dense, nx, ny, nz, mask, listed
+    of side rl (ft), or of side r_c for a swarm too packed for a list; returns (ok, dense,
+    nx, ny, nz, mask, listed) (:func:`_cells_at`)."""
+    return _cells_at(X, ids, grp, tb, rl, ws)
 
 
 @driver
