@@ -16,7 +16,9 @@ calls only when the build positions travel with the state (the fused step's
 The list keeps the build's layers (rows of cells in 2D, planes in 3D): a pair's second robot
 lies in its first robot's layer or the next one, so the even layers may run on threads, then
 the odd ones, as in :func:`.sweep.dense_layers`. The dense cell layout only (the callers sweep
-a hashed layout's cells directly). Memory: one int32 per listed pair (:data:`PARTNER`).
+a hashed layout's cells directly), and only where :func:`fits` (a swarm packed so densely that
+its list would hold O(N²) pairs keeps none). Memory: one int32 per listed pair
+(:data:`PARTNER`).
 """
 
 from __future__ import annotations
