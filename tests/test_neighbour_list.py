@@ -130,25 +130,32 @@ def mixed() -> dict:
     }
 
 
-def clusters() -> dict:
-    """Two clusters 10⁴ ft apart: the box of the cells holds more than 4m + 64 of them, so
-    the cell layout is hashed (and the list is not kept: the cells are swept directly)."""
-    rng = np.random.default_rng(3)
-    rc = rc_default()
-    r = rc * math.sqrt(300 / NEIGHBOURS)
-    pos = []
-    for cx in (0.0, 1e4):
-        rad = r * np.sqrt(rng.random(300))
-        th = rng.uniform(-np.pi, np.pi, 300)
-        pos += np.stack([cx + rad * np.cos(th), rad * np.sin(th)], axis=1).tolist()
+def disc(rng, n: int, radius: float) -> np.ndarray:
+    """``n`` points uniform in a disc of ``radius`` ft around the origin, (n, 2)."""
+    rad = radius * np.sqrt(rng.random(n))
+    th = rng.uniform(-np.pi, np.pi, n)
+    return np.stack([rad * np.cos(th), rad * np.sin(th)], axis=1)
+
+
+def trucks_at(pos: np.ndarray, d_c: float, **extra) -> dict:
+    """A scenario of rc_trucks at the positions ``pos`` (ft), ring radius ``d_c``."""
     return {
         "duration": 1.0,
         "dt": 0.01,
         "seed": 2,
-        "avoidance": {"tol": AVOID_TOL},
-        "formation": {"d_c": 0.8 * r},
-        "swarm": {"vehicle": "rc_truck", "positions": pos},
+        **extra,
+        "formation": {"d_c": d_c},
+        "swarm": {"vehicle": "rc_truck", "positions": pos.tolist()},
     }
+
+
+def clusters() -> dict:
+    """Two clusters 10⁴ ft apart: the box of the cells holds more than 4m + 64 of them, so
+    the cell layout is hashed (and the list is not kept: the cells are swept directly)."""
+    rng = np.random.default_rng(3)
+    r = rc_default() * math.sqrt(300 / NEIGHBOURS)
+    pos = np.concatenate([disc(rng, 300, r) + [cx, 0.0] for cx in (0.0, 1e4)])
+    return trucks_at(pos, 0.8 * r, avoidance={"tol": AVOID_TOL})
 
 
 CASES = {
@@ -586,20 +593,11 @@ def test_a_hashed_cell_layout_sweeps_the_cells_and_matches_skin_zero():
 def packed(n: int, radius: float, grid: bool = False) -> dict:
     """``n`` trucks within ``radius`` ft of the origin; with ``grid``, beside 4 000 more on a
     grid of 4 ft a side around them (a swarm whose density is far from uniform)."""
-    rng = np.random.default_rng(4)
-    rad = radius * np.sqrt(rng.random(n))
-    th = rng.uniform(-np.pi, np.pi, n)
-    pos = np.stack([rad * np.cos(th), rad * np.sin(th)], axis=1)
+    pos = disc(np.random.default_rng(4), n, radius)
     if grid:
         g = np.stack(np.meshgrid(np.arange(80) * 4.0, np.arange(50) * 4.0), -1).reshape(-1, 2)
         pos = np.concatenate([g - [158.0, 98.0], pos])
-    return {
-        "duration": 1.0,
-        "dt": 0.01,
-        "seed": 2,
-        "formation": {"d_c": 100.0 if grid else 10.0},
-        "swarm": {"vehicle": "rc_truck", "positions": pos.tolist()},
-    }
+    return trucks_at(pos, 100.0 if grid else 10.0)
 
 
 def threads_agree(model, s0, steps):

@@ -178,6 +178,19 @@ def _ref_rows(ref0, act, rl):
 
 
 @inline
+def _list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref):
+    """A call's start with the neighbour list: the list rebuilt from the build positions in
+    ref0 where they hold every live row at radius rl (:func:`_ref_rows`). Returns (listed,
+    nx, ny, nz, partner)."""
+    P0, listed = _ref_rows(ref0, act, rl)
+    nx = ny = nz = 1
+    if listed:
+        _, _, nx, ny, nz, _, partner, listed = _list_build(P0, ids, grp, tb, rl, ws, start,
+                                                           partner, ref)  # fmt: skip
+    return listed, nx, ny, nz, partner
+
+
+@inline
 def _list_build(P, ids, grp, tb, rl, ws, start, partner, ref):
     """The cell list of side rl (ft) over positions P and, where its layout is dense, the
     neighbour list within rl. Returns (ok, dense, nx, ny, nz, mask, partner, listed): listed
@@ -260,10 +273,8 @@ def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin, ws, start, partne
     three = tb.dim == 3
     listed = kept
     if not kept:
-        P0, listed = _ref_rows(ref0, act, rl)
-        if listed:
-            _, _, nx, ny, nz, _, partner, listed = _list_build(P0, ids, grp, tb, rl, ws, start,
-                                                               partner, ref)  # fmt: skip
+        listed, nx, ny, nz, partner = _list_start(ref0, act, ids, grp, tb, rl, ws, start, partner,
+                                                  ref)  # fmt: skip
     done = 0
     status = STATUS_OK
     for s in range(n):
@@ -405,15 +416,8 @@ def new_list(m):
 
 @driver
 def list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref):
-    """Threaded driver, start with the neighbour list: the list rebuilt from the build
-    positions in ref0 where they hold every live row (:func:`kernel_listed`). Returns
-    (listed, nx, ny, nz, partner)."""
-    P0, listed = _ref_rows(ref0, act, rl)
-    nx = ny = nz = 1
-    if listed:
-        _, _, nx, ny, nz, _, partner, listed = _list_build(P0, ids, grp, tb, rl, ws, start,
-                                                           partner, ref)  # fmt: skip
-    return listed, nx, ny, nz, partner
+    """Threaded driver, start with the neighbour list (:func:`_list_start`)."""
+    return _list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref)
 
 
 @driver
