@@ -27,6 +27,7 @@ from swarmfield._jit import DISABLED, scalar, table
 from swarmfield.fields import AvoidanceParams, robot_avoidance
 from swarmfield.fields.avoidance import (
     AVOIDANCE_DTYPE,
+    FORM_UNIT,
     MAX_COORD,
     avoidance_lane_eq11,
     avoidance_pair_eq11,
@@ -396,7 +397,7 @@ def _probe_term(dx, dy, dz, r2, id_a, id_b, rec):
 
 
 @scalar
-def _probe_lane(dx, dy, dz, r2, rec):
+def _probe_lane(dx, dy, dz, r2, rec, form):
     """:func:`_probe_term` as the lane term (half of the pairs, to check both paths count)."""
     return 1.0, 0.0, 0.0, r2 < 0.5 * rec.rc2
 
@@ -611,3 +612,39 @@ def test_buffered_sweep_adds_as_the_pair_by_pair_sweep():
         sums.append(ws.acc.copy())
     assert np.abs(sums[1][:, :2]).max() > 1.0  # the crowd pushes
     assert sums[0].tobytes() == sums[1].tobytes()
+
+
+@numba.njit(error_model="numpy")
+def _unit_form_loop(P, n, pa_, ps_, pr2, sp, t):
+    sweep._lane_loop(avoidance_lane_eq11, P, FORM_UNIT, n, pa_, ps_, pr2, sp, t)
+
+
+@numba.njit(error_model="numpy")
+def _record_form_loop(P, n, pa_, ps_, pr2, sp, t):
+    sweep._lane_loop(avoidance_lane_eq11, P, P.form, n, pa_, ps_, pr2, sp, t)
+
+
+def test_a_lane_loop_compiles_its_own_form_only():
+    """The sweep hands the lane its record's code path as a constant of the loop, and the lane
+    branches on that constant: the loop of the corrected "unit" form holds its one
+    exponential only, where a loop that reads the form from the record at run time holds
+    every form's (LLVM computes each path and selects one: ≈ 1.5× the time a pair). Read
+    from the optimised LLVM IR: each exponential rounds once (``llvm.floor``)."""
+    import re
+
+    rec = avoidance_record(AvoidanceParams())
+    tab = table(AVOIDANCE_DTYPE, [rec])
+    m = 64
+    sp = np.random.default_rng(0).uniform(0, 5, (m, 3))
+    pa_ = np.zeros(m, dtype=np.int64)
+    ps_ = np.arange(m, dtype=np.int64)
+    pr2 = ((sp - sp[0]) ** 2).sum(axis=1)
+    t_const, t_record = np.zeros(4 * sweep.PAIRS), np.zeros(4 * sweep.PAIRS)
+    _unit_form_loop(tab[0], m, pa_, ps_, pr2, sp, t_const)
+    _record_form_loop(tab[0], m, pa_, ps_, pr2, sp, t_record)
+    np.testing.assert_array_equal(t_const, t_record)  # the same terms either way
+
+    def exps(fn):
+        return len(re.findall(r"call [^\n]*@llvm\.floor", fn.inspect_llvm(fn.signatures[0])))
+
+    assert 0 < exps(_unit_form_loop) < exps(_record_form_loop)

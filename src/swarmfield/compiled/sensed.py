@@ -92,7 +92,7 @@ def nothing(dx, dy, dz, r2, id_a, id_b, P):
 
 
 @scalar
-def nothing_lane(dx, dy, dz, r2, P):
+def nothing_lane(dx, dy, dz, r2, P, form):
     """:func:`nothing` as the cell list's lane term."""
     return 0.0, 0.0, 0.0, True
 

@@ -37,6 +37,9 @@ BoolArray = NDArray[np.bool_]
 
 SHAPES = {"unit": 0, "gradient": 1}
 SHAPE_UNIT, SHAPE_GRADIENT = 0, 1
+#: The code paths of the pair term (a record's ``form``): corrected with the unit vector or the
+#: gradient (the shape's code), or the printed eq. (10).
+FORM_UNIT, FORM_GRADIENT, FORM_LITERAL = SHAPE_UNIT, SHAPE_GRADIENT, 2
 MEASURES = {"surface": 0, "center": 1}
 MEASURE_SURFACE, MEASURE_CENTER = 0, 1
 ALGORITHMS = ("auto", "allpairs", "celllist")
@@ -99,7 +102,7 @@ AVOIDANCE_DTYPE = np.dtype(
         ("dim", "i8"), ("alpha", "f8"), ("omega", "f8"), ("distance", "f8"),
         ("obstacle_distance", "f8"), ("profile", "i8"), ("sign", "f8"), ("literal", "i8"),
         ("measure", "i8"), ("rc", "f8"), ("rc2", "f8"), ("s0g0", "f8"), ("antisym", "i8"),
-        ("enabled", "i8"), ("cls", "i8"),
+        ("enabled", "i8"), ("cls", "i8"), ("form", "i8"),
     ],
     align=True,
 )  # fmt: skip
@@ -125,6 +128,7 @@ def avoidance_record(params: AvoidanceParams, distance: float | None = None, dim
     r.s0g0 = float(s_avoid(0.0, params.alpha, d)) * float(shape_factor(0.0, params.omega, code))
     r.antisym = int(not params.normal_literal)
     r.enabled = 1
+    r.form = FORM_LITERAL if params.normal_literal else code
     return r
 
 
@@ -196,17 +200,19 @@ def coincident_direction(i, j, dim):
 
 
 @scalar
-def avoidance_lane_eq11(dx, dy, dz, r2, A):
+def avoidance_lane_eq11(dx, dy, dz, r2, A, form):
     """Eq. (11) for one pair where it needs no more than the offset: (tx, ty, tz, ok).
 
     The term S_avoid(ρ)·d_avoid on robot a from robot b, Δ = p_a − p_b, ρ² = r2 (ft²), ``A``
-    the record of a's avoidance class; ``ok`` is False for coincident robots (ρ below
+    the record of a's avoidance class and ``form`` its code path (``A.form``: FORM_UNIT,
+    FORM_GRADIENT, FORM_LITERAL); ``ok`` is False for coincident robots (ρ below
     COINCIDENT_RHO, corrected form), whose direction :func:`avoidance_pair_eq11` draws from
     the robots' rows. The cell list evaluates it over a buffer of pairs of one class in one
-    loop, which LLVM vectorises: the branches on the record are the same for every pair.
+    loop, which LLVM vectorises, with ``form`` a constant of that loop: the other paths are
+    then no code at all (on a record field LLVM computes every path and selects one).
     """
     rho = fm.sqrt(r2)
-    if A.literal:
+    if form == FORM_LITERAL:
         w = s_avoid_eq9(rho, A.alpha, A.distance)
         vx, vy, vz = avoidance_vector_eq10(dx, dy, dz, A)
         far = w <= 0.0  # no force, even where the printed f_N overflows
@@ -215,7 +221,7 @@ def avoidance_lane_eq11(dx, dy, dz, r2, A):
         wz = fm.select(far, 0.0, w * vz)
         return wx, wy, wz, True
     num, den = s_avoid_ratio_eq9(rho, A.alpha, A.distance)  # S_avoid = num / den
-    if A.profile == SHAPE_UNIT:  # sign·S·Δ/ρ: the unit vector away
+    if form == FORM_UNIT:  # sign·S·Δ/ρ: the unit vector away
         k = A.sign * num / (den * rho)
     else:  # sign·S·f_N·2ωΔ: eq. (10) with the squares of eq. (7)
         k = A.sign * num * (2.0 * A.omega * symmetric_normal_eq7(dx, dy, dz, A.omega, False)) / den
@@ -232,7 +238,7 @@ def avoidance_pair_eq11(dx, dy, dz, r2, id_a, id_b, A):
     pair :func:`avoidance_lane_eq11`. The pair evaluator of the cell list
     (:mod:`swarmfield.neighbors.sweep`).
     """
-    tx, ty, tz, ok = avoidance_lane_eq11(dx, dy, dz, r2, A)
+    tx, ty, tz, ok = avoidance_lane_eq11(dx, dy, dz, r2, A, A.form)
     if ok:
         return tx, ty, tz
     if A.s0g0 == 0.0:

@@ -6,9 +6,11 @@ word), a compiled function ``term(dx, dy, dz, r2, id_a, id_b, P) -> (tx, ty, tz)
 term on robot a from robot b at offset Δ = p_a − p_b with ρ² = r2, and ``P``, the parameter
 record of a's class (``table[class]``, with at least ``rc2``, the squared cut-off, and
 ``antisym``, nonzero when the term on b is exactly minus the term on a, for b of the same
-``cls``), and its *lane* form ``lane(dx, dy, dz, r2, P) -> (tx, ty, tz, ok)``, the same term
-where it needs no robot rows (``ok`` False where it does: ``term`` is then called), written
-without branches on the pair so that a loop over a buffer of pairs vectorises. The
+``cls``, and ``form``, the lane's code path, 0 … LANE_FORMS − 1), and its *lane* form
+``lane(dx, dy, dz, r2, P, form) -> (tx, ty, tz, ok)``, the same term where it needs no robot
+rows (``ok`` False where it does: ``term`` is then called), written without branches on the
+pair so that a loop over a buffer of pairs vectorises; the sweep hands it ``form`` = P.form
+as a constant of that loop (one loop per form), so the lane's branches on it cost nothing. The
 evaluators of the avoidance field, eq. (9)–(11), are
 :func:`swarmfield.fields.avoidance.avoidance_pair_eq11` and
 :func:`~swarmfield.fields.avoidance.avoidance_lane_eq11`.
@@ -43,6 +45,7 @@ CHUNK = 256  # robots per work item (hashed layout)
 BUFFER = 128  # candidates screened per batch
 PAIRS = 512  # pairs buffered between flushes (dense layout): at least 2·BUFFER
 PAIRS4 = 4 * PAIRS
+LANE_FORMS = 3  # code paths of a lane term (a record's ``form``): one loop each
 
 
 @stage
@@ -77,24 +80,40 @@ def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
 @inline
 def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq):
     """The lane terms (tx, ty, tz, ok) of the n pairs (pa_[q], ps_[q]) of one class (record
-    P), ρ² in pr2, into the rows of tq (PAIRS each). Its own compiled unit, whose loop stores
-    only into its own stack array, which LLVM knows overlaps nothing: the loop vectorises
-    (gathering the offsets), and P's fields stay put (its branches are taken once)."""
+    P), ρ² in pr2, into the rows of tq (PAIRS each): one loop per code path (``P.form``,
+    0 … LANE_FORMS − 1; a larger one runs the last), in which the form is a constant
+    (:func:`_lane_loop`)."""
     t = floats(PAIRS4)
-    for q in range(n):
-        a = pa_[q]
-        s = ps_[q]
-        tx, ty, tz, ok = lane(sp[a, 0] - sp[s, 0], sp[a, 1] - sp[s, 1], sp[a, 2] - sp[s, 2],
-                              pr2[q], P)  # fmt: skip
-        t[q] = tx
-        t[PAIRS + q] = ty
-        t[2 * PAIRS + q] = tz
-        t[3 * PAIRS + q] = 1.0 if ok else 0.0
+    form = P.form
+    if form == 0:
+        _lane_loop(lane, P, 0, n, pa_, ps_, pr2, sp, t)
+    elif form == 1:
+        _lane_loop(lane, P, 1, n, pa_, ps_, pr2, sp, t)
+    else:
+        _lane_loop(lane, P, 2, n, pa_, ps_, pr2, sp, t)
     for q in range(n):
         tq[q] = t[q]
         tq[PAIRS + q] = t[PAIRS + q]
         tq[2 * PAIRS + q] = t[2 * PAIRS + q]
         tq[3 * PAIRS + q] = t[3 * PAIRS + q]
+
+
+@inline
+def _lane_loop(lane, P, form, n, pa_, ps_, pr2, sp, t):
+    """The lane terms of the n pairs with the lane's code path ``form`` (a constant) into the
+    stack array t. Its loop stores only into t, which LLVM knows overlaps nothing: the loop
+    vectorises (gathering the offsets); P's fields stay put, and with the form a constant the
+    lane's branches on it are folded away where a branch on a record field would leave every
+    path computed and one selected."""
+    for q in range(n):
+        a = pa_[q]
+        s = ps_[q]
+        tx, ty, tz, ok = lane(sp[a, 0] - sp[s, 0], sp[a, 1] - sp[s, 1], sp[a, 2] - sp[s, 2],
+                              pr2[q], P, form)  # fmt: skip
+        t[q] = tx
+        t[PAIRS + q] = ty
+        t[2 * PAIRS + q] = tz
+        t[3 * PAIRS + q] = 1.0 if ok else 0.0
 
 
 @stage
