@@ -359,12 +359,12 @@ def case_transcendentals(spec: dict) -> dict:
 
 
 def case_pair_term(spec: dict) -> dict:
-    """ns per pair of the avoidance pair term of eq. (9)–(11) over a buffer of pairs, as the
-    sweep computes it (:func:`swarmfield.neighbors.sweep._lane_loop`, 8 lanes): with the
-    record's code path a constant of the loop (what the sweep does) and read from the record
-    at run time (what it did before: LLVM then computes every path and selects one), the
-    offsets gathered from the robots' positions as in the sweep (``"shape"``: "unit" or
-    "gradient")."""
+    """ns per pair of the avoidance pair term of eq. (9)–(11) (the default "unit" shape) over
+    a buffer of pairs, as the sweep computes it (:func:`swarmfield.neighbors.sweep._lane_loop`,
+    8 lanes, the offsets gathered from the robots' positions): in the loop compiled for the
+    main code path alone (what the sweep runs for this record) and in the loop for any form,
+    which reads the path from the record (what it ran before: LLVM computes every path and
+    selects one; what the "gradient" shape and the printed form run)."""
     import numba
 
     from swarmfield._jit import table
@@ -376,41 +376,32 @@ def case_pair_term(spec: dict) -> dict:
     if 4 * pairs != 2048:
         raise ValueError("case pair_term: its stack arrays are of 4·PAIRS = 2048 floats")
     reps = spec.get("reps", 20_000)
-    rec = av.avoidance_record(av.AvoidanceParams(shape=spec.get("shape", "unit")))
-    P = table(av.AVOIDANCE_DTYPE, [rec])[0]
+    P = table(av.AVOIDANCE_DTYPE, [av.avoidance_record(av.AvoidanceParams())])[0]
     rng = np.random.default_rng(1)
     sp = rng.uniform(0.0, 60.0, (4000, 3))
     sp[:, 2] = 0.0
     pa_ = np.sort(rng.integers(0, 3900, pairs))
     ps_ = pa_ + rng.integers(1, 100, pairs)
     pr2 = ((sp[pa_] - sp[ps_]) ** 2).sum(axis=1)
-    form = int(P["form"])
 
-    def gathered(constant: bool):
+    def loop(form: int):
         @numba.njit(cache=False, error_model="numpy")
         def run(P, pa_, ps_, pr2, sp, out, reps):
             wide_vectors()
             for _ in range(reps):
                 t = floats(2048)  # sweep.PAIRS4 (a literal: a stack array)
-                if constant:
-                    sweep._lane_loop(av.avoidance_lane_eq11, P, form, pairs, pa_, ps_, pr2, sp, t)
-                else:
-                    sweep._lane_loop(av.avoidance_lane_eq11, P, P.form, pairs, pa_, ps_, pr2, sp,
-                                     t)  # fmt: skip
+                sweep._lane_loop(av.avoidance_lane_eq11, P, form, pairs, pa_, ps_, pr2, sp, t)
                 out[0] += t[0] + t[pairs - 1]
 
         return run
 
     out = np.zeros(1)
-    constant, record = gathered(True), gathered(False)
-    runs = {
-        "constant_form_ns_per_pair": lambda r: constant(P, pa_, ps_, pr2, sp, out, r),
-        "record_form_ns_per_pair": lambda r: record(P, pa_, ps_, pr2, sp, out, r),
-    }
-    res: dict = {"shape": spec.get("shape", "unit"), "pairs": pairs}
-    for name, fn in runs.items():
-        fn(1)
-        res[name] = _timed(lambda f=fn: f(reps), spec.get("repeats", 5))[0] / reps / pairs * 1e9
+    res: dict = {"pairs": pairs}
+    for name, form in (("main_form", sweep.MAIN_FORM), ("any_form", sweep.ANY_FORM)):
+        run = loop(form)
+        run(P, pa_, ps_, pr2, sp, out, 1)
+        wall = _timed(lambda f=run: f(P, pa_, ps_, pr2, sp, out, reps), spec.get("repeats", 5))[0]
+        res[f"{name}_ns_per_pair"] = wall / reps / pairs * 1e9
     return res
 
 

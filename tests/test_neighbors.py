@@ -621,15 +621,17 @@ def _unit_form_loop(P, n, pa_, ps_, pr2, sp, t):
 
 @numba.njit(error_model="numpy")
 def _record_form_loop(P, n, pa_, ps_, pr2, sp, t):
-    sweep._lane_loop(avoidance_lane_eq11, P, P.form, n, pa_, ps_, pr2, sp, t)
+    sweep._lane_loop(avoidance_lane_eq11, P, sweep.ANY_FORM, n, pa_, ps_, pr2, sp, t)
 
 
 def test_a_lane_loop_compiles_its_own_form_only():
-    """The sweep hands the lane its record's code path as a constant of the loop, and the lane
-    branches on that constant: the loop of the corrected "unit" form holds its one
-    exponential only, where a loop that reads the form from the record at run time holds
-    every form's (LLVM computes each path and selects one: ≈ 1.5× the time a pair). Read
-    from the optimised LLVM IR: each exponential rounds once (``llvm.floor``)."""
+    """The sweep compiles the lane's loop for the main code path (the corrected "unit" form)
+    on its own, the form a constant the lane branches on: that loop holds its one exponential
+    only, where the loop for the other forms, which reads the form from the record at run
+    time, holds every form's (LLVM computes each path and selects one: ≈ 1.3–1.5× the time a
+    pair, case pair_term). Read from the optimised LLVM IR: each exponential rounds once
+    (``llvm.floor``)."""
+    assert FORM_UNIT == sweep.MAIN_FORM  # the default shape is the sweep's main form
     import re
 
     rec = avoidance_record(AvoidanceParams())

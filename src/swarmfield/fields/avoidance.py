@@ -37,9 +37,11 @@ BoolArray = NDArray[np.bool_]
 
 SHAPES = {"unit": 0, "gradient": 1}
 SHAPE_UNIT, SHAPE_GRADIENT = 0, 1
-#: The code paths of the pair term (a record's ``form``): corrected with the unit vector or the
-#: gradient (the shape's code), or the printed eq. (10).
+#: The code paths of the pair term (a record's ``form``): corrected with the unit vector (the
+#: sweep's main form, :data:`swarmfield.neighbors.sweep.MAIN_FORM`) or the gradient (the
+#: shape's code), or the printed eq. (10); FORM_ANY: the path read from the record.
 FORM_UNIT, FORM_GRADIENT, FORM_LITERAL = SHAPE_UNIT, SHAPE_GRADIENT, 2
+FORM_ANY = sweep.ANY_FORM
 MEASURES = {"surface": 0, "center": 1}
 MEASURE_SURFACE, MEASURE_CENTER = 0, 1
 ALGORITHMS = ("auto", "allpairs", "celllist")
@@ -205,12 +207,14 @@ def avoidance_lane_eq11(dx, dy, dz, r2, A, form):
 
     The term S_avoid(ρ)·d_avoid on robot a from robot b, Δ = p_a − p_b, ρ² = r2 (ft²), ``A``
     the record of a's avoidance class and ``form`` its code path (``A.form``: FORM_UNIT,
-    FORM_GRADIENT, FORM_LITERAL); ``ok`` is False for coincident robots (ρ below
-    COINCIDENT_RHO, corrected form), whose direction :func:`avoidance_pair_eq11` draws from
-    the robots' rows. The cell list evaluates it over a buffer of pairs of one class in one
-    loop, which LLVM vectorises, with ``form`` a constant of that loop: the other paths are
-    then no code at all (on a record field LLVM computes every path and selects one).
+    FORM_GRADIENT, FORM_LITERAL) or FORM_ANY (read ``A.form``); ``ok`` is False for coincident
+    robots (ρ below COINCIDENT_RHO, corrected form), whose direction
+    :func:`avoidance_pair_eq11` draws from the robots' rows. The cell list evaluates it over
+    a buffer of pairs of one class in one loop, which LLVM vectorises, with ``form`` a
+    constant of that loop: for FORM_UNIT the other paths are no code at all (read from the
+    record, LLVM computes every path and selects one).
     """
+    form = fm.select(form == FORM_ANY, A.form, form)
     rho = fm.sqrt(r2)
     if form == FORM_LITERAL:
         w = s_avoid_eq9(rho, A.alpha, A.distance)

@@ -6,12 +6,14 @@ word), a compiled function ``term(dx, dy, dz, r2, id_a, id_b, P) -> (tx, ty, tz)
 term on robot a from robot b at offset Δ = p_a − p_b with ρ² = r2, and ``P``, the parameter
 record of a's class (``table[class]``, with at least ``rc2``, the squared cut-off, and
 ``antisym``, nonzero when the term on b is exactly minus the term on a, for b of the same
-``cls``, and ``form``, the lane's code path, 0 … LANE_FORMS − 1), and its *lane* form
+``cls``, and ``form``, the code path of its lane form), and its *lane* form
 ``lane(dx, dy, dz, r2, P, form) -> (tx, ty, tz, ok)``, the same term where it needs no robot
 rows (``ok`` False where it does: ``term`` is then called), written without branches on the
-pair so that a loop over a buffer of pairs vectorises; the sweep hands it ``form`` = P.form
-as a constant of that loop (one loop per form), so the lane's branches on it cost nothing. The
-evaluators of the avoidance field, eq. (9)–(11), are
+pair so that a loop over a buffer of pairs vectorises. ``form`` is a constant of that loop:
+0 (:data:`MAIN_FORM`, the evaluator's common path) for a record of form 0, compiled for that
+path alone, or ANY_FORM (−1) for the others, one loop in which the lane reads the path from
+the record (LLVM then computes every path and selects one: a loop per form would cost
+compile time for paths few swarms take). The evaluators of the avoidance field, eq. (9)–(11), are
 :func:`swarmfield.fields.avoidance.avoidance_pair_eq11` and
 :func:`~swarmfield.fields.avoidance.avoidance_lane_eq11`.
 
@@ -45,7 +47,8 @@ CHUNK = 256  # robots per work item (hashed layout)
 BUFFER = 128  # candidates screened per batch
 PAIRS = 512  # pairs buffered between flushes (dense layout): at least 2·BUFFER
 PAIRS4 = 4 * PAIRS
-LANE_FORMS = 3  # code paths of a lane term (a record's ``form``): one loop each
+MAIN_FORM = 0  # the lane's common code path (a record's ``form``), compiled on its own
+ANY_FORM = -1  # the lane reads its code path from the record
 
 
 @stage
@@ -80,17 +83,13 @@ def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
 @inline
 def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq):
     """The lane terms (tx, ty, tz, ok) of the n pairs (pa_[q], ps_[q]) of one class (record
-    P), ρ² in pr2, into the rows of tq (PAIRS each): one loop per code path (``P.form``,
-    0 … LANE_FORMS − 1; a larger one runs the last), in which the form is a constant
-    (:func:`_lane_loop`)."""
+    P), ρ² in pr2, into the rows of tq (PAIRS each): the loop compiled for MAIN_FORM where
+    ``P.form`` is that, else the one for ANY_FORM (:func:`_lane_loop`)."""
     t = floats(PAIRS4)
-    form = P.form
-    if form == 0:
-        _lane_loop(lane, P, 0, n, pa_, ps_, pr2, sp, t)
-    elif form == 1:
-        _lane_loop(lane, P, 1, n, pa_, ps_, pr2, sp, t)
+    if P.form == MAIN_FORM:  # (int64: one compiled lane for both loops, not one per literal)
+        _lane_loop(lane, P, np.int64(MAIN_FORM), n, pa_, ps_, pr2, sp, t)
     else:
-        _lane_loop(lane, P, 2, n, pa_, ps_, pr2, sp, t)
+        _lane_loop(lane, P, np.int64(ANY_FORM), n, pa_, ps_, pr2, sp, t)
     for q in range(n):
         tq[q] = t[q]
         tq[PAIRS + q] = t[PAIRS + q]
@@ -100,11 +99,11 @@ def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq):
 
 @inline
 def _lane_loop(lane, P, form, n, pa_, ps_, pr2, sp, t):
-    """The lane terms of the n pairs with the lane's code path ``form`` (a constant) into the
-    stack array t. Its loop stores only into t, which LLVM knows overlaps nothing: the loop
-    vectorises (gathering the offsets); P's fields stay put, and with the form a constant the
-    lane's branches on it are folded away where a branch on a record field would leave every
-    path computed and one selected."""
+    """The lane terms of the n pairs for the code path ``form`` (a constant: MAIN_FORM or
+    ANY_FORM) into the stack array t. Its loop stores only into t, which LLVM knows overlaps
+    nothing: the loop vectorises (gathering the offsets); P's fields stay put, and with
+    MAIN_FORM the lane's other paths are folded away, where a branch on a record field leaves
+    every path computed and one selected."""
     for q in range(n):
         a = pa_[q]
         s = ps_[q]
@@ -276,7 +275,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                     if n and (n + BUFFER > PAIRS or pa.cls != cls):
                         m = np.int64(n)  # (a literal 0 would type a second flush)
                         flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc,
-                               carry, False)  # fmt: skip
+                               carry, np.bool_(False))  # fmt: skip
                         n = 0
                     P = pa
                     cls = pa.cls
@@ -301,7 +300,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                             n += r2 <= rc2
                     s0 = s1
     flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
-           True)  # fmt: skip
+           np.bool_(True))  # fmt: skip
 
 
 @inline

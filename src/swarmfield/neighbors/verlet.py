@@ -243,7 +243,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
             if n and (n + BUFFER > PAIRS or pa.cls != cls):
                 m = np.int64(n)  # (a literal 0 would type a second flush)
                 flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
-                      False)  # fmt: skip
+                      np.bool_(False))  # fmt: skip
                 n = 0
             P = pa
             cls = pa.cls
@@ -270,7 +270,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
                     n += r2 <= rc2
             e0 = f1
     flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
-          True)  # fmt: skip
+          np.bool_(True))  # fmt: skip
 
 
 @inline
