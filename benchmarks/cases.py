@@ -410,8 +410,10 @@ def case_vectorisation(spec: dict) -> dict:
     function, the instructions on vectors of doubles (``<k x double>``, and the widest k), the
     transcendental functions called one value at a time (the C library's or LLVM's scalar
     intrinsics), and the scalar square roots. A function's IR holds what LLVM inlined into it
-    (for the stages below, the whole per-robot or per-pair physics). Run in an empty numba
-    cache (``"cache": "cold"``): a function loaded from the cache has no IR to read."""
+    (for the stages below, the whole per-robot or per-pair physics). And which vehicle models'
+    step functions were compiled for the truck swarm (the truck's alone: numba prunes the
+    others). Run in an empty numba cache (``"cache": "cold"``): a function loaded from the
+    cache has no IR to read."""
     import re
 
     from swarmfield import compiled
@@ -449,6 +451,13 @@ def case_vectorisation(spec: dict) -> dict:
             },
             "scalar_sqrt": len(re.findall(r"@llvm\.sqrt\.f64\(", ir)),
         }
+    # numba prunes the other vehicle models' branches of the per-robot pass (their ndim test
+    # on tb.models): a truck swarm's step compiles the truck's step function alone
+    from swarmfield.vehicles import point, rc_truck, uav, unicycle
+
+    models = (point.point_step_row, rc_truck.truck_step_row, uav.uav_step_row,
+              unicycle.unicycle_step_row)  # fmt: skip
+    out["vehicle_models_compiled"] = [f.__name__ for f in models if f.signatures]
     return out
 
 

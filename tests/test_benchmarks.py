@@ -139,3 +139,6 @@ def test_the_hot_loops_vectorise(tmp_path):
         assert fn["widest_vector"] >= (8 if avx512 else 2), (name, fn)
         assert fn["vector_double_instructions"] > 100, (name, fn)
         assert sum(fn["scalar_calls"].values()) == 0, (name, fn)
+    # a truck swarm's step compiles no other vehicle model (numba prunes their branches on
+    # the type of tb.models; before, all four were compiled, ≈ 1 s of a first run)
+    assert result["vehicle_models_compiled"] == ["truck_step_row"], result

@@ -49,6 +49,9 @@ SUMS = 10 * LANES
 #: Groups a work item deals batches for at once (more are dealt in rounds of this many).
 GROUPS = 16
 PENDING = GROUPS * LANES
+#: ``tb.models.ndim`` of a swarm of one model (:func:`.plan.models_tag`; names, not sums,
+#: so that numba's branch pruning sees constants).
+ONLY_TRUCK, ONLY_POINT, ONLY_UNICYCLE = RC_TRUCK + 1, POINT + 1, UNICYCLE + 1
 
 
 @scalar
@@ -89,8 +92,9 @@ def _vehicle_lanes(step_row, W, S, V, N):
 
 
 @stage
-def batch(idx, n, X, ws, ref, tb, g, XN, near, clear):
-    """Stages 1–5 for the 1 ≤ n ≤ LANES robots of group g at canonical slots idx[:n]; returns
+def batch(idx, n, X, ws, ref, tb, models, g, XN, near, clear):
+    """Stages 1–5 for the 1 ≤ n ≤ LANES robots of group g at canonical slots idx[:n]
+    (``models``: ``tb.models``, see stage 4); returns
     how many new rows are not finite. Stages 1–4 run all LANES lanes (the lanes past n compute
     the last robot again and are dropped): loops of a fixed length vectorise where loops of a
     length known only at run time may not."""
@@ -149,15 +153,25 @@ def batch(idx, n, X, ws, ref, tb, g, XN, near, clear):
         S[j] = ux
         S[LANES + j] = uy
         S[2 * LANES + j] = uz
-    # 4. the vehicle: one loop per model (only the swarm's own model when it has one: the
-    # number of dimensions of tb.models is known when the step is compiled)
-    models = tb.models.ndim
-    kind = V.kind if models == MIXED_MODELS else models - 1
-    if kind == RC_TRUCK:
+    # 4. the vehicle: one loop per model. ``models`` (tb.models, :func:`.plan.models_tag`) has
+    # 1 + the swarm's one model's kind dimensions, or MIXED_MODELS: numba reads its ndim off
+    # the argument's type and prunes the other models' branches before it types the body, so
+    # a swarm of trucks compiles no other model's code (on a value it would compile all four)
+    if models.ndim == MIXED_MODELS:
+        kind = V.kind
+        if kind == RC_TRUCK:
+            _vehicle_lanes(truck_step_row, W, S, V, N)
+        elif kind == POINT:
+            _vehicle_lanes(point_step_row, W, S, V, N)
+        elif kind == UNICYCLE:
+            _vehicle_lanes(unicycle_step_row, W, S, V, N)
+        else:
+            _vehicle_lanes(uav_step_row, W, S, V, N)
+    elif models.ndim == ONLY_TRUCK:
         _vehicle_lanes(truck_step_row, W, S, V, N)
-    elif kind == POINT:
+    elif models.ndim == ONLY_POINT:
         _vehicle_lanes(point_step_row, W, S, V, N)
-    elif kind == UNICYCLE:
+    elif models.ndim == ONLY_UNICYCLE:
         _vehicle_lanes(unicycle_step_row, W, S, V, N)
     else:
         _vehicle_lanes(uav_step_row, W, S, V, N)
@@ -191,11 +205,12 @@ def rows_part(lo, hi, X, ws, R_ref, tb, XN, near, clear):
                 pend[q * LANES + c] = u
                 c += 1
                 if c == LANES:
-                    bad += batch(pend[q * LANES :], c, X, ws, R_ref, tb, g0 + q, XN, near, clear)
+                    bad += batch(pend[q * LANES :], c, X, ws, R_ref, tb, tb.models, g0 + q, XN,
+                                 near, clear)  # fmt: skip
                     c = 0
                 count[q] = c
         for q in range(GROUPS):
             if count[q]:
-                bad += batch(pend[q * LANES:], count[q], X, ws, R_ref, tb, g0 + q, XN, near,
-                             clear)  # fmt: skip
+                bad += batch(pend[q * LANES:], count[q], X, ws, R_ref, tb, tb.models, g0 + q, XN,
+                             near, clear)  # fmt: skip
     return bad
