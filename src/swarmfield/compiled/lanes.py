@@ -35,6 +35,7 @@ from swarmfield._scratch import floats, ints, wide_vectors
 from swarmfield.compiled.plan import MIXED_MODELS
 from swarmfield.fields.avoidance import obstacle_eq11
 from swarmfield.fields.command import command_sum_eq15_16, field_terms_eq15_16
+from swarmfield.neighbors.verlet import load_slot
 from swarmfield.vehicles.base import POINT, RC_TRUCK, UNICYCLE, load_row, store_row
 from swarmfield.vehicles.point import point_step_row
 from swarmfield.vehicles.rc_truck import truck_step_row
@@ -92,9 +93,14 @@ def _vehicle_lanes(step_row, W, S, V, N):
 
 
 @stage
-def batch(idx, n, X, ws, ref, tb, models, g, XN, near, clear):
+def batch(idx, n, X, ws, ref, tb, models, g, XN, near, clear, pre, built):
     """Stages 1–5 for the 1 ≤ n ≤ LANES robots of group g at canonical slots idx[:n]
-    (``models``: ``tb.models``, see stage 4); returns
+    (``models``: ``tb.models``, see stage 4); with ``pre`` (a step with the neighbour list),
+    stage 5 also loads each robot's new position into its slot for the next step
+    (:func:`~swarmfield.neighbors.verlet.load_slot`, ``built`` the list's build positions),
+    sparing that step a pass over the robots. Returns (bad, inside, worst): how many new rows
+    are not finite, and with ``pre`` whether every new position is within bounds and the
+    largest squared distance (ft²) one has moved since the build (True, 0 without). Returns
     how many new rows are not finite. Stages 1–4 run all LANES lanes (the lanes past n compute
     the last robot again and are dropped): loops of a fixed length vectorise where loops of a
     length known only at run time may not."""
@@ -176,25 +182,35 @@ def batch(idx, n, X, ws, ref, tb, models, g, XN, near, clear):
     else:
         _vehicle_lanes(uav_step_row, W, S, V, N)
     bad = 0
+    inside = True
+    worst = 0.0
+    three = tb.dim == 3
     for j in range(n):  # 5. store
         u = idx[j]
         if not store_row(XN, u, cmap, _lane_row(N, j)):
             bad += 1
         near[u] = fm.sqrt(acc[u, 3])
         clear[u] = S[9 * LANES + j]
-    return bad
+        if pre:  # the next step's slot: the position as that step would read it from XN
+            ok, moved = load_slot(u, XN[u, 0], XN[u, 1], XN[u, 2] if three else 0.0, ws.sp, acc,
+                                  built)  # fmt: skip
+            inside &= ok
+            worst = max(worst, moved)
+    return bad, inside, worst
 
 
 @inline
-def rows_part(lo, hi, X, ws, R_ref, tb, XN, near, clear):
+def rows_part(lo, hi, X, ws, R_ref, tb, XN, near, clear, pre, built):
     """The per-robot pass of the live robots lo … hi − 1 (canonical order) under the
     reference ``R_ref``: dealt into one batch per group, each run by :func:`batch` when full
-    and at the end. Returns how many new rows are not finite."""
+    and at the end. Returns (bad, inside, worst) over the batches (:func:`batch`)."""
     stab = ws.stab
     groups = tb.veh.shape[0]
     pend = ints(PENDING)
     count = ints(GROUPS)
     bad = 0
+    inside = True
+    worst = 0.0
     for g0 in range(0, groups, GROUPS):  # groups g0 … g0 + GROUPS − 1 in this round
         for q in range(GROUPS):
             count[q] = 0
@@ -205,12 +221,18 @@ def rows_part(lo, hi, X, ws, R_ref, tb, XN, near, clear):
                 pend[q * LANES + c] = u
                 c += 1
                 if c == LANES:
-                    bad += batch(pend[q * LANES :], c, X, ws, R_ref, tb, tb.models, g0 + q, XN,
-                                 near, clear)  # fmt: skip
+                    b, ok, moved = batch(pend[q * LANES :], c, X, ws, R_ref, tb, tb.models, g0 + q,
+                                         XN, near, clear, pre, built)  # fmt: skip
+                    bad += b
+                    inside &= ok
+                    worst = max(worst, moved)
                     c = 0
                 count[q] = c
         for q in range(GROUPS):
             if count[q]:
-                bad += batch(pend[q * LANES:], count[q], X, ws, R_ref, tb, tb.models, g0 + q, XN,
-                             near, clear)  # fmt: skip
-    return bad
+                b, ok, moved = batch(pend[q * LANES:], count[q], X, ws, R_ref, tb, tb.models,
+                                     g0 + q, XN, near, clear, pre, built)  # fmt: skip
+                bad += b
+                inside &= ok
+                worst = max(worst, moved)
+    return bad, inside, worst

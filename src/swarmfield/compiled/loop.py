@@ -19,7 +19,10 @@ Two drivers, bitwise the same result:
 
 With the neighbour list (large swarms, :mod:`swarmfield.neighbors.verlet`) the same two:
 :func:`kernel_listed` and the threaded driver with the list's parts (:func:`list_load`,
-:func:`list_cells`, :func:`list_some`, :func:`list_join`, :func:`list_part`).
+:func:`list_cells`, :func:`list_some`, :func:`list_join`, :func:`list_part`,
+:func:`rows_listed`). The per-robot pass of a step with the list also puts each robot's new
+position into its slot for the next step (:func:`.lanes.batch`), which so needs no pass of
+its own before its sweep while the list holds.
 
 The pair evaluator is reached as a module attribute (``av.avoidance_pair_eq11``): numba
 caches an entry point that hands a compiled function on only then. The robots are kept
@@ -141,7 +144,8 @@ def kernel_serial(x0, alive, act, group, n, R, tb):
         if not neighbours(X, ids, grp, tb, ws):
             status = STATUS_BAD_POSITION
             break
-        bad = lanes.rows_part(0, m, X, ws, reference_at(R, k), tb, XN, near, clear)
+        bad, _, _ = lanes.rows_part(0, m, X, ws, reference_at(R, k), tb, XN, near, clear,
+                                    np.bool_(False), ws.sp)  # fmt: skip
         X, XN = XN, X
         _commit(ws, ids, grp)
         done += 1
@@ -217,15 +221,18 @@ def _cells_at(P, ids, grp, tb, rl, ws):
 
 
 @inline
-def _list_begin(X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, ny, nz):
+def _list_begin(X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, ny, nz, loaded,
+                inside, worst):  # fmt: skip
     """A step's start with the neighbour list: the positions into its slots while no robot
-    has moved half the skin (ft) since it was built, else a new build. Returns (ok, dense,
-    nx, ny, nz, mask, partner, listed, kept): listed False where the cell layout came out
-    hashed or the list too long (then the cells of side rl are swept directly), kept True
-    where the list held."""
+    has moved half the skin (ft) since it was built, else a new build. ``loaded``: the last
+    step's per-robot pass has put them there already (within bounds: ``inside``; the largest
+    squared move since the build: ``worst``). Returns (ok, dense, nx, ny, nz, mask, partner,
+    listed, kept): listed False where the cell layout came out hashed or the list too long
+    (then the cells of side rl are swept directly), kept True where the list held."""
     if listed:
-        ok, worst = verlet.load(0, ids.size, X, tb.dim, ws, ref)
-        if ok and verlet.stays(worst, skin):
+        if not loaded:
+            inside, worst = verlet.load(0, ids.size, X, tb.dim, ws, ref)
+        if inside and verlet.stays(worst, skin):
             return True, True, nx, ny, nz, 0, partner, True, True
     ok, dense, nx, ny, nz, mask, partner, listed = _list_build(X, ids, grp, tb, rl, ws, start,
                                                                partner, ref)  # fmt: skip
@@ -277,11 +284,15 @@ def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin, ws, start, partne
                                                   ref)  # fmt: skip
     done = 0
     status = STATUS_OK
+    loaded = False  # the slots hold this step's positions (the last step's pass loaded them)
+    inside = True
+    worst = 0.0
     for s in range(n):
         k = s if R.shape[0] > 1 else 0
         ok, dense, nx, ny, nz, mask, partner, listed, kept = _list_begin(
-            X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, ny, nz
-        )
+            X, ids, grp, tb, rl, skin, ws, start, partner, ref, listed, nx, ny, nz, loaded,
+            inside, worst
+        )  # fmt: skip
         if not ok:
             status = STATUS_BAD_POSITION
             break
@@ -291,7 +302,9 @@ def kernel_listed(x0, alive, act, group, n, R, tb, ref0, skin, ws, start, partne
         elif m >= 2:
             sweep.sweep(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, dense, three,
                         nx, ny, nz, mask, rc2, ws)  # fmt: skip
-        bad = lanes.rows_part(0, m, X, ws, reference_at(R, k), tb, XN, near, clear)
+        bad, inside, worst = lanes.rows_part(0, m, X, ws, reference_at(R, k), tb, XN, near, clear,
+                                             np.bool_(listed), ref)  # fmt: skip
+        loaded = listed
         X, XN = XN, X
         if s == 0 or not kept:  # else the canonical order is already the internal one
             _commit_listed(ws, ids, grp)
@@ -399,7 +412,17 @@ def rows(lo, hi, X, ws, R, k, tb, XN, near, clear):
     surface): XN is in canonical order, the next step's internal order. Returns how many new
     states are not finite.
     """
-    return lanes.rows_part(lo, hi, X, ws, reference_at(R, k), tb, XN, near, clear)
+    return lanes.rows_part(lo, hi, X, ws, reference_at(R, k), tb, XN, near, clear,
+                           np.bool_(False), ws.sp)[0]  # fmt: skip
+
+
+@driver
+def rows_listed(lo, hi, X, ws, R, k, tb, XN, near, clear, built):
+    """Threaded driver, part 3 with the neighbour list: :func:`rows`, each new position also
+    loaded into its slot for the next step (the list's build positions ``built``). Returns
+    (bad, inside, worst) (:func:`.lanes.batch`)."""
+    return lanes.rows_part(lo, hi, X, ws, reference_at(R, k), tb, XN, near, clear,
+                           np.bool_(True), built)  # fmt: skip
 
 
 @driver

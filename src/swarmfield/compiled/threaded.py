@@ -11,10 +11,12 @@ next work item of a part when it finishes one (:func:`_share`):
    equal numbers of robots, then the odd ones; hashed layout, chunks of robots;
 3. :func:`loop.rows`: the command and vehicle step, robots split into work items.
 
-With the neighbour list (:func:`loop.kernel_listed`), part 1 is :func:`loop.list_load` (the
-positions into the list's slots, robots split into work items) while the list holds, else a
-build: :func:`loop.list_cells` (one work item), then :func:`_listing` (the layers listed in
-parts, the parts joined); part 2 sweeps the list's layers as the cells' (:func:`loop.list_part`).
+With the neighbour list (:func:`loop.kernel_listed`), part 1 is nothing while the list
+holds (the last step's part 3, :func:`loop.rows_listed`, has put the positions into the
+list's slots; on a call's first step :func:`loop.list_load` does, robots split into work
+items), else a build: :func:`loop.list_cells` (one work item), then :func:`_listing` (the
+layers listed in parts, the parts joined); part 2 sweeps the list's layers as the cells'
+(:func:`loop.list_part`); part 3 is :func:`loop.rows_listed`.
 
 Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
 positions and rows alone (with the list: by the positions at its build), so the result is
@@ -138,6 +140,8 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     done = 0
     status = loop.STATUS_OK
     three = tb.dim == 3
+    loaded = False  # with the list: the last step's rows loaded this step's slots
+    inside, worst = True, 0.0
 
     helpers = max(workers - 1, 0)  # pool threads besides the calling one
     with ThreadPoolExecutor(max_workers=max(helpers, 1), thread_name_prefix="swarmfield") as pool:
@@ -148,9 +152,11 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
             else:  # the positions into the list's slots, on threads; a build where needed
                 keep = False
                 if listed:
-                    got = _share(pool, helpers, loop.list_load,
-                                 [(lo, hi, X, tb, ws, lref) for lo, hi in robot_items])  # fmt: skip
-                    keep = all(g[0] for g in got) and verlet.stays(max(g[1] for g in got), skin)
+                    if not loaded:
+                        jobs = [(lo, hi, X, tb, ws, lref) for lo, hi in robot_items]
+                        got = _share(pool, helpers, loop.list_load, jobs)
+                        inside, worst = all(g[0] for g in got), max(g[1] for g in got)
+                    keep = inside and verlet.stays(worst, skin)
                 if keep:
                     ok = dense = True
                 else:
@@ -177,10 +183,19 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                 else:
                     _share(pool, helpers, loop.hashed_part,
                            [(c0, c1, mask, tb, ws) for c0, c1 in chunk_items])  # fmt: skip
-            bad = sum(
-                _share(pool, helpers, loop.rows,
-                       [(lo, hi, X, ws, ref, k, tb, XN, near, clear) for lo, hi in robot_items])
-            )  # fmt: skip
+            if listing is not None and listed:  # and the next step's slots
+                got = _share(pool, helpers, loop.rows_listed,
+                             [(lo, hi, X, ws, ref, k, tb, XN, near, clear, lref)
+                              for lo, hi in robot_items])  # fmt: skip
+                bad = sum(g[0] for g in got)
+                inside, worst = all(g[1] for g in got), max(g[2] for g in got)
+                loaded = True
+            else:
+                bad = sum(
+                    _share(pool, helpers, loop.rows,
+                           [(lo, hi, X, ws, ref, k, tb, XN, near, clear) for lo, hi in robot_items])
+                )  # fmt: skip
+                loaded = False
             X, XN = XN, X
             if listing is None:
                 loop.commit(ws, ids, grp)

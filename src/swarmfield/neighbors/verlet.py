@@ -182,35 +182,43 @@ def stays(worst, skin):
     return worst <= half * half
 
 
+@inline
+def load_slot(u, px, py, pz, sp, acc, ref):
+    """Canonical slot u of a step with the list: its position (ft) into sp, its accumulator
+    cleared. Returns (inside, moved²): whether the position is finite and within MAX_COORD
+    (as :func:`.cells.build` checks them), and its squared distance (ft²) from its position at
+    the build (``ref``)."""
+    sp[u, 0] = px
+    sp[u, 1] = py
+    sp[u, 2] = pz
+    dx = px - ref[u, 0]
+    dy = py - ref[u, 1]
+    dz = pz - ref[u, 2]
+    acc[u, 0] = 0.0
+    acc[u, 1] = 0.0
+    acc[u, 2] = 0.0
+    acc[u, 3] = np.inf
+    inside = (abs(px) <= MAX_COORD) & (abs(py) <= MAX_COORD) & (abs(pz) <= MAX_COORD)
+    return inside, dx * dx + dy * dy + dz * dz
+
+
 @stage
 def load(lo, hi, X, dim, ws, ref):
     """A step with the list, canonical slots lo … hi − 1: the positions into the workspace
-    (ws.order maps the slots to X's rows), the accumulator cleared. Returns (ok, worst): ok
-    when every position is finite and within MAX_COORD (as :func:`.cells.build` checks them),
-    and the largest squared distance (ft²) a robot has moved since the build (``ref``)."""
+    (ws.order maps the slots to X's rows; :func:`load_slot` each). Returns (ok, worst): ok
+    when every position is finite and within MAX_COORD, and the largest squared distance
+    (ft²) a robot has moved since the build (``ref``). (The per-robot pass of a step with the
+    list loads the next step's slots itself, :func:`swarmfield.compiled.lanes.batch`: this is
+    for a call's first step.)"""
     _, _, order, sp, _, _, _, acc = ws
     three = dim == 3
     ok = True
     worst = 0.0
     for u in range(lo, hi):
         t = order[u]
-        px = X[t, 0]
-        py = X[t, 1]
-        pz = X[t, 2] if three else 0.0
-        ok &= abs(px) <= MAX_COORD
-        ok &= abs(py) <= MAX_COORD
-        ok &= abs(pz) <= MAX_COORD
-        sp[u, 0] = px
-        sp[u, 1] = py
-        sp[u, 2] = pz
-        dx = px - ref[u, 0]
-        dy = py - ref[u, 1]
-        dz = pz - ref[u, 2]
-        worst = max(worst, dx * dx + dy * dy + dz * dz)
-        acc[u, 0] = 0.0
-        acc[u, 1] = 0.0
-        acc[u, 2] = 0.0
-        acc[u, 3] = np.inf
+        inside, moved = load_slot(u, X[t, 0], X[t, 1], X[t, 2] if three else 0.0, sp, acc, ref)
+        ok &= inside
+        worst = max(worst, moved)
     return ok, worst
 
 
