@@ -81,20 +81,14 @@ def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
 
 
 @inline
-def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq):
+def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, t):
     """The lane terms (tx, ty, tz, ok) of the n pairs (pa_[q], ps_[q]) of one class (record
-    P), ρ² in pr2, into the rows of tq (PAIRS each): the loop compiled for MAIN_FORM where
-    ``P.form`` is that, else the one for ANY_FORM (:func:`_lane_loop`)."""
-    t = floats(PAIRS4)
+    P), ρ² in pr2, into the rows of the caller's stack array t (PAIRS each): the loop compiled
+    for MAIN_FORM where ``P.form`` is that, else the one for ANY_FORM (:func:`_lane_loop`)."""
     if P.form == MAIN_FORM:  # (int64: one compiled lane for both loops, not one per literal)
         _lane_loop(lane, P, np.int64(MAIN_FORM), n, pa_, ps_, pr2, sp, t)
     else:
         _lane_loop(lane, P, np.int64(ANY_FORM), n, pa_, ps_, pr2, sp, t)
-    for q in range(n):
-        tq[q] = t[q]
-        tq[PAIRS + q] = t[PAIRS + q]
-        tq[2 * PAIRS + q] = t[2 * PAIRS + q]
-        tq[3 * PAIRS + q] = t[3 * PAIRS + q]
 
 
 @inline
@@ -116,11 +110,12 @@ def _lane_loop(lane, P, form, n, pa_, ps_, pr2, sp, t):
 
 
 @stage
-def flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry, final):
+def flush(term, lane, table, P, n, pa_, ps_, pr2, sp, sid, stab, acc, carry, final):
     """The n buffered pairs (first robot pa_, second ps_, ρ² pr2, in the order they were
     found) into the accumulator. Their first robots share one class, of record P.
 
-    First the lane terms of all n pairs (:func:`_lane_terms`, vectorised); then, in buffer
+    First the lane terms of all n pairs (:func:`_lane_terms`, vectorised, into a stack array
+    of its own); then, in buffer
     order, each pair as a pair-by-pair sweep adds it: for two robots of P's antisymmetric
     class within the cut-off the term to the first (summed in a local, as one robot's pairs
     are contiguous) and minus it to the second (``term`` itself where the lane term cannot
@@ -135,6 +130,7 @@ def flush(term, lane, table, P, n, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
     the loops.)
     """
     wide_vectors()
+    tq = floats(PAIRS4)  # rows tx, ty, tz, ok: the lane terms, on this call's stack
     _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq)
     ca = P.cls if P.antisym != 0 else -1  # -1: never one term for both
     one = ca >= 0  # every record of P's antisymmetric class: no pair needs its class looked up
@@ -241,7 +237,6 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
     pa_ = ints(PAIRS)
     ps_ = ints(PAIRS)
     pr2 = floats(PAIRS)
-    tq = floats(PAIRS4)  # rows tx, ty, tz, ok
     carry = floats(5)  # the robot whose pairs go on in the next buffer (see flush)
     carry[0] = -1.0
     r_lo = ints(6)
@@ -274,7 +269,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                     s1 = min(r_hi[r], s0 + BUFFER)
                     if n and (n + BUFFER > PAIRS or pa.cls != cls):
                         m = np.int64(n)  # (a literal 0 would type a second flush)
-                        flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc,
+                        flush(term, lane, table, P, m, pa_, ps_, pr2, sp, sid, stab, acc,
                                carry, np.bool_(False))  # fmt: skip
                         n = 0
                     P = pa
@@ -299,7 +294,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                             pr2[n] = r2
                             n += r2 <= rc2
                     s0 = s1
-    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, sp, sid, stab, acc, carry,
            np.bool_(True))  # fmt: skip
 
 

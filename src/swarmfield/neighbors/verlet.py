@@ -28,7 +28,7 @@ import numpy as np
 from swarmfield._jit import driver, inline, stage
 from swarmfield._scratch import floats, ints, wide_vectors
 from swarmfield.neighbors.cells import MAX_COORD
-from swarmfield.neighbors.sweep import BUFFER, PAIRS, PAIRS4, flush, half_shell
+from swarmfield.neighbors.sweep import BUFFER, PAIRS, flush, half_shell
 
 #: The type of a listed partner's slot (a swarm holds at most 10⁷ robots).
 PARTNER = np.int32
@@ -232,7 +232,6 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
     pa_ = ints(PAIRS)
     ps_ = ints(PAIRS)
     pr2 = floats(PAIRS)
-    tq = floats(PAIRS4)  # rows tx, ty, tz, ok
     carry = floats(5)  # the robot whose pairs go on in the next buffer (see flush)
     carry[0] = -1.0
     n = 0
@@ -250,7 +249,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
             f1 = min(e1, e0 + BUFFER)
             if n and (n + BUFFER > PAIRS or pa.cls != cls):
                 m = np.int64(n)  # (a literal 0 would type a second flush)
-                flush(term, lane, table, P, m, pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
+                flush(term, lane, table, P, m, pa_, ps_, pr2, sp, sid, stab, acc, carry,
                       np.bool_(False))  # fmt: skip
                 n = 0
             P = pa
@@ -277,7 +276,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
                     pr2[n] = r2
                     n += r2 <= rc2
             e0 = f1
-    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, tq, sp, sid, stab, acc, carry,
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, sp, sid, stab, acc, carry,
           np.bool_(True))  # fmt: skip
 
 
