@@ -58,8 +58,9 @@ def plan(quick: bool) -> list[dict]:
     for vehicle in ("point", "rc_truck"):
         for n in sizes:
             steps = steps_for(n, fused_budget, lo=FUSED_MIN_STEPS)
-            repeats = 2 if n < 1_000_000 else 1
-            cases.append(_scaling("fused", vehicle, n, steps, repeats=repeats))
+            # best of two at every size, 10⁶ included: the 10⁶/10⁵ target compares rates, and
+            # one run's noise on this machine is larger than the 10 % it allows
+            cases.append(_scaling("fused", vehicle, n, steps, repeats=2))
         for n in [s for s in sizes if s <= (1_000 if quick else 100_000)]:
             steps = steps_for(n, 1e5 if quick else 5e5, hi=1_000 if quick else 2_000)
             cases.append(_scaling("numpy", vehicle, n, steps))
@@ -70,12 +71,11 @@ def plan(quick: bool) -> list[dict]:
             cases.append(_scaling("ckdtree", vehicle, n, steps))
     for n in [10_000] if quick else [100_000, 1_000_000]:  # the cell list every step, beside
         steps = steps_for(n, fused_budget, lo=FUSED_MIN_STEPS)  # the neighbour list (default)
-        repeats = 2 if n < 1_000_000 else 1
-        cases.append({**_scaling("fused", "rc_truck", n, steps, repeats=repeats), "skin": 0})
+        cases.append({**_scaling("fused", "rc_truck", n, steps, repeats=2), "skin": 0})
     for vehicle in ("mixed", "uav"):  # three groups in one step; 3D
         for n in [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000]:
             steps = steps_for(n, fused_budget, lo=FUSED_MIN_STEPS)
-            cases.append(_scaling("fused", vehicle, n, steps, repeats=2 if n < 1_000_000 else 1))
+            cases.append(_scaling("fused", vehicle, n, steps, repeats=2))
     cases.append(
         {
             "case": "figure_presets",
