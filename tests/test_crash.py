@@ -164,6 +164,9 @@ def test_signal_commits_the_chunk_writes_metrics_and_exits(tmp_path, reference, 
 def test_a_second_signal_stops_at_once():
     from swarmfield.run import _Stop
 
+    # what was there before: Python's handler, or SIG_IGN where the tests run in a job started
+    # in the background by a non-interactive shell (it passes SIGINT ignored to its children)
+    before = signal.getsignal(signal.SIGINT)
     with _Stop() as stop:
         os.kill(os.getpid(), signal.SIGINT)  # the first: a flag the loop polls
         time.sleep(0.01)
@@ -171,7 +174,7 @@ def test_a_second_signal_stops_at_once():
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signal.SIGTERM)  # the second: out now
             time.sleep(0.01)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 # -- a full disk --------------------------------------------------------------------------------

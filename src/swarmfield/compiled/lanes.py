@@ -100,8 +100,8 @@ def batch(idx, n, X, ws, ref, tb, models, g, XN, near, clear, pre, built):
     (:func:`~swarmfield.neighbors.verlet.load_slot`, ``built`` the list's build positions),
     sparing that step a pass over the robots. Returns (bad, inside, worst): how many new rows
     are not finite, and with ``pre`` whether every new position is within bounds and the
-    largest squared distance (ft²) one has moved since the build (True, 0 without). Returns
-    how many new rows are not finite. Stages 1–4 run all LANES lanes (the lanes past n compute
+    largest squared distance (ft²) one has moved since the build (True, 0 without). Stages
+    1–4 run all LANES lanes (the lanes past n compute
     the last robot again and are dropped): loops of a fixed length vectorise where loops of a
     length known only at run time may not."""
     wide_vectors()

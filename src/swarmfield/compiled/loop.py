@@ -21,8 +21,8 @@ With the neighbour list (large swarms, :mod:`swarmfield.neighbors.verlet`) the s
 :func:`kernel_listed` and the threaded driver with the list's parts (:func:`list_load`,
 :func:`list_cells`, :func:`list_some`, :func:`list_join`, :func:`list_part`,
 :func:`rows_listed`). The per-robot pass of a step with the list also puts each robot's new
-position into its slot for the next step (:func:`.lanes.batch`), which so needs no pass of
-its own before its sweep while the list holds.
+position into its slot for the next step (:func:`.lanes.batch`): while the list holds, that
+step needs no pass of its own before its sweep.
 
 The pair evaluator is reached as a module attribute (``av.avoidance_pair_eq11``): numba
 caches an entry point that hands a compiled function on only then. The robots are kept

@@ -115,19 +115,20 @@ def flush(term, lane, table, P, n, pa_, ps_, pr2, sp, sid, stab, acc, carry, fin
     found) into the accumulator. Their first robots share one class, of record P.
 
     First the lane terms of all n pairs (:func:`_lane_terms`, vectorised, into a stack array
-    of its own); then, in buffer
-    order, each pair as a pair-by-pair sweep adds it: for two robots of P's antisymmetric
-    class within the cut-off the term to the first (summed in a local, as one robot's pairs
-    are contiguous) and minus it to the second (``term`` itself where the lane term cannot
-    give it), else each its own (:func:`_other`). A robot's own sum is added to it once, when
-    its last pair is in: ``carry`` (robot, its partial sums, its least ρ²) holds the robot
-    whose pairs go on in the next buffer, until the ``final`` flush of the layer. So the
-    additions are those of a pair-by-pair sweep, in its order, wherever the buffer fills.
+    of its own); then, in buffer order, each pair as a pair-by-pair sweep adds it: for two
+    robots of P's antisymmetric class within the cut-off the term to the first (summed in a
+    local, as one robot's pairs are contiguous) and minus it to the second (``term`` itself
+    where the lane term cannot give it), else each its own (:func:`_other`). A robot's own
+    sum is added to it once, when its last pair is in: ``carry`` (robot, its partial sums,
+    its least ρ²) holds the robot whose pairs go on in the next buffer, until the ``final``
+    flush of the layer. So the additions are those of a pair-by-pair sweep, in its order,
+    wherever the buffer fills.
     When every record of the table is of P's antisymmetric class (one avoidance class, the
     common case) no pair looks its second robot's class up.
     A call of its own (once per buffer): the layer flushes from two places. (The arrays come
     one by one: unpacked from the workspace here, their reference counts would be updated in
-    the loops.)
+    the loops. ``final`` comes as a run-time bool, ``np.bool_``: a literal True or False
+    would compile the whole flush twice.)
     """
     wide_vectors()
     tq = floats(PAIRS4)  # rows tx, ty, tz, ok: the lane terms, on this call's stack
