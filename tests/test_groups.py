@@ -237,3 +237,34 @@ def test_a_feasible_mixed_swarm_is_not_warned():
     crowded["swarm"]["groups"][1]["count"] = 30  # 30 × 5 ft > 90 ft
     with pytest.warns(FeasibilityWarning, match="30 robots"):
         Simulation(crowded)
+
+
+@pytest.mark.kernel
+def test_groups_of_different_avoidance_forms_in_one_sweep_match_the_oracle():
+    """A group avoiding with the unit vector (the sweep's main form, its own compiled loop)
+    beside one avoiding with the gradient (the loop for any form) and one with the printed
+    eq. (10) (literal): every robot's robot–robot term equals the oracle's, within a group
+    and across groups, where the pair terms come from the three paths (all pairs, tol = 0:
+    no cut-off between the two sums)."""
+    rng = np.random.default_rng(5)
+    groups = []
+    for name, avoid in (("unit", {}), ("gradient", {"shape": "gradient"}),
+                        ("printed", {"direction": "toward", "normal": "literal"})):  # fmt: skip
+        pts = rng.uniform(-9.0, 9.0, (14, 2))
+        groups.append({"name": name, "vehicle": "point", "positions": pts.tolist(),
+                       "avoidance": {"distance": 4.0, "tol": 0.0, **avoid}})  # fmt: skip
+    sim = Simulation({"duration": 1.0, "swarm": {"groups": groups}})
+    forms = {int(r["form"]) for r in compiled_tables(sim).avoid}
+    assert forms == {0, 1, 2}
+    s = sim.state
+    terms, _ = engine.command_terms(sim.model, s.positions, s.alive, sim.reference(), s.group)
+    want, _, _ = O.command_terms(sim.model, s.positions, s.alive, sim.reference(), s.group)
+    np.testing.assert_allclose(terms["robots"], want["robots"], rtol=1e-12, atol=1e-14)
+    assert np.abs(want["robots"]).max() > 0.1  # the pairs are near enough to matter
+
+
+def compiled_tables(sim):
+    """The compiled step's tables for the simulation's model and state."""
+    from swarmfield import compiled
+
+    return compiled.kernel_args(sim.model, sim.state, 1)[0][6]
