@@ -85,6 +85,7 @@ def plan(quick: bool) -> list[dict]:
     )
     cases.append({"case": "step_parts", "n": 10_000 if quick else 100_000})
     cases.append({"case": "transcendentals", "n": 200_000 if quick else 1_000_000})
+    cases.append({"case": "pair_term", "reps": 2_000 if quick else 20_000})
     cases.append({"case": "neighbour_list", "n": 10_000 if quick else 100_000})
     cases.append({"case": "skins", "n": 5_000, "warm_steps": 50 if quick else 200})
     if not quick:

@@ -90,6 +90,8 @@ def test_step_parts_and_transcendentals_report_positive_costs():
     assert parts["pairs_within_rc_per_robot"] > 1  # spawned for ~20 neighbours within r_c
     t = cases.case_transcendentals({"n": 1000})
     assert all(v > 0 for v in t.values())
+    p = cases.case_pair_term({"reps": 20, "repeats": 1})
+    assert p["main_form_ns_per_pair"] > 0 and p["any_form_ns_per_pair"] > 0
 
 
 def test_the_skins_case_times_each_skin():
