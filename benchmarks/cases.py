@@ -243,13 +243,13 @@ def _in_cell_order(model, state) -> tuple:
     sorted into the cell list's canonical order, as inside the fused loop: (args, X, ids,
     grp, ws), ws a workspace built over them."""
     from swarmfield import compiled
-    from swarmfield.compiled import loop
+    from swarmfield.compiled import parts
 
     args, _ = compiled.kernel_args(model, state, 1)
     x0, _, act, group, _, _, tb = args
-    X, ids, grp = loop.gather(x0, act, group)
-    ws = loop.new_workspace(X.shape[0])
-    loop.build(X, ids, grp, tb, ws)
+    X, ids, grp = parts.gather(x0, act, group)
+    ws = parts.new_workspace(X.shape[0])
+    parts.build(X, ids, grp, tb, ws)
     o = ws.order.copy()
     X, ids, grp = np.ascontiguousarray(X[o]), ids[o].copy(), grp[o].copy()
     return args, X, ids, grp, ws
@@ -258,7 +258,7 @@ def _in_cell_order(model, state) -> tuple:
 def _step_parts(spec: dict) -> dict:
     from scipy.spatial import cKDTree
 
-    from swarmfield.compiled import loop
+    from swarmfield.compiled import loop, parts
 
     n = spec["n"]
     sim = Simulation(swarm_scenario(n, "rc_truck"))
@@ -268,13 +268,13 @@ def _step_parts(spec: dict) -> dict:
     XN, near, clear = np.empty_like(X), np.empty(n), np.empty(n)
 
     def build():
-        return loop.build(X, ids, grp, tb, ws)
+        return parts.build(X, ids, grp, tb, ws)
 
     def build_sweep():
         loop.neighbours(X, ids, grp, tb, ws)
 
     def rows():
-        loop.rows(0, n, X, ws, ref, 0, tb, XN, near, clear)
+        parts.rows(0, n, X, ws, ref, 0, tb, XN, near, clear)
 
     reps = spec.get("repeats", 5)
     t_build = _timed(build, reps)[0]
@@ -508,7 +508,7 @@ def case_neighbour_list(spec: dict) -> dict:
 
 
 def _neighbour_list(spec: dict) -> dict:
-    from swarmfield.compiled import loop
+    from swarmfield.compiled import loop, parts
 
     n, steps = spec.get("n", 100_000), spec.get("steps", 20)
     sim = Simulation(swarm_scenario(n, "rc_truck"))
@@ -519,7 +519,7 @@ def _neighbour_list(spec: dict) -> dict:
     args, X, ids, grp, ws = _in_cell_order(model, s1)
     tb = args[6]
     reps = spec.get("repeats", 5)
-    t_build = _timed(lambda: loop.build(X, ids, grp, tb, ws), reps)[0]
+    t_build = _timed(lambda: parts.build(X, ids, grp, tb, ws), reps)[0]
     t_cells = _timed(lambda: loop.neighbours(X, ids, grp, tb, ws), reps)[0]
     loop.neighbours(X, ids, grp, tb, ws)
     want = np.empty_like(ws.acc)
@@ -540,16 +540,16 @@ def _neighbour_list(spec: dict) -> dict:
 
 def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
     """:func:`case_neighbour_list` for one skin s (ft), through the fused step's own parts."""
-    from swarmfield.compiled import loop
+    from swarmfield.compiled import loop, parts
 
     n = X.shape[0]
     ns = 1e9 / n
     rl = tb.rc + skin
-    start, partner, ref = loop.new_list(n)
+    start, partner, ref = parts.new_list(n)
     got: dict = {}
 
     def rebuild():
-        got["built"] = loop.list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
+        got["built"] = parts.list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
 
     t_rebuild = _timed(rebuild, reps)[0]
     _, dense, nx, ny, nz, _, lst, listed = got["built"]
@@ -558,9 +558,9 @@ def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
     layers = nz if tb.dim == 3 else ny
 
     def step():  # as the threaded driver's parts, on one thread
-        loop.list_load(0, n, X, tb, ws, ref)
+        parts.list_load(0, n, X, tb, ws, ref)
         for phase in (0, 1):
-            loop.list_part(phase, 0, (layers - phase + 1) // 2, nx, ny, tb, ws, start, lst)
+            parts.list_part(phase, 0, (layers - phase + 1) // 2, nx, ny, tb, ws, start, lst)
 
     step()
     sums = np.empty_like(want)
@@ -586,13 +586,13 @@ def _rebuild_on_threads(X, ids, grp, tb, rl, ws, start, partner, ref) -> Callabl
     arrays kept from one rebuild to the next, as the driver keeps them within a call."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from swarmfield.compiled import loop, threaded
+    from swarmfield.compiled import loop, parts, threaded
 
     mem = [np.empty(16 * X.shape[0] // 4 + 256, dtype=loop.verlet.PARTNER) for _ in range(4)]
     pool = ThreadPoolExecutor(max_workers=1)
 
     def rebuild() -> None:
-        _, _, nx, ny, nz, _, _ = loop.list_cells(X, ids, grp, tb, rl, ws)
+        _, _, nx, ny, nz, _, _ = parts.list_cells(X, ids, grp, tb, rl, ws)
         threaded._listing(pool, 1, mem, nx, ny, nz, tb, rl, ws, start, partner, ref)
 
     return rebuild

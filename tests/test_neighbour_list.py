@@ -683,21 +683,21 @@ def test_the_threaded_build_joins_its_parts_into_the_serial_list(name):
     the same starts, partners and build positions as the serial build."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from swarmfield.compiled import loop
+    from swarmfield.compiled import parts
 
     model, s0 = setup(name)
     args, _ = compiled.kernel_args(model, s0, 1)
     x0, _, act, group, _, _, tb = args
     rl = list_radius(model, s0)
-    X, ids, grp = loop.gather(x0, act, group)
+    X, ids, grp = parts.gather(x0, act, group)
     m = act.size
-    ws = loop.new_workspace(m)
-    start, partner, ref = loop.new_list(m)
-    built = loop.list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
+    ws = parts.new_workspace(m)
+    start, partner, ref = parts.new_list(m)
+    built = parts.list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
     ok, dense, nx, ny, nz, _, partner, listed = built
     assert ok and dense and listed
     want = (start.copy(), partner[: start[m]].copy(), ref.copy())
-    start2, partner2, ref2 = loop.new_list(m)
+    start2, partner2, ref2 = parts.new_list(m)
     mem = [np.empty(1, dtype=verlet.PARTNER) for _ in range(5)]
     with ThreadPoolExecutor(max_workers=1) as pool:
         partner2 = threaded._listing(
@@ -713,7 +713,7 @@ def test_a_returned_ref_is_read_only_and_compiles_nothing_twice(monkeypatch):
     """The state's ref is a read-only view (the kept list is only valid while nobody writes
     it), and handing it back never reaches the kernels as a read-only array: numba would
     compile them once more for that type (seconds, on a fresh machine)."""
-    from swarmfield.compiled import loop
+    from swarmfield.compiled import loop, parts
 
     model, s0 = setup("trucks-2d")
     a, _ = engine.advance(model, s0, 3)
@@ -724,7 +724,7 @@ def test_a_returned_ref_is_read_only_and_compiles_nothing_twice(monkeypatch):
     monkeypatch.setattr(compiled, "PARALLEL_MIN", SMALL)
     engine.advance(model, b, 2)
     engine.advance(model, a, 2)
-    for fn in (loop.kernel_listed, loop.list_start):
+    for fn in (loop.kernel_listed, parts.list_start):
         for sig in fn.signatures:
             assert not any("readonly" in str(t) for t in sig), (fn, sig)
 
@@ -735,17 +735,17 @@ def test_every_pair_within_the_cut_off_is_listed_while_no_robot_moved_half_the_s
     """The list's invariant, directly: built at positions P0, it holds every pair within r_c
     at any P1 with every robot within HALF_SKIN·s of where it was (here each moved by up to
     ``reach`` × that, half of them straight at a neighbour)."""
-    from swarmfield.compiled import loop
+    from swarmfield.compiled import parts
 
     model, s0 = setup("trucks-2d")
     args, _ = compiled.kernel_args(model, s0, 1)
     x0, _, act, group, _, _, tb = args
     skin = model.neighbour_skin
-    X, ids, grp = loop.gather(x0, act, group)
+    X, ids, grp = parts.gather(x0, act, group)
     m = act.size
-    ws = loop.new_workspace(m)
-    start, partner, ref = loop.new_list(m)
-    ok, dense, *_, partner, listed = loop.list_rebuild(
+    ws = parts.new_workspace(m)
+    start, partner, ref = parts.new_list(m)
+    ok, dense, *_, partner, listed = parts.list_rebuild(
         X, ids, grp, tb, tb.rc + skin, ws, start, partner, ref
     )
     assert ok and dense and listed

@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from swarmfield._jit import threads
-from swarmfield.compiled import loop, plan, sensed, threaded
+from swarmfield.compiled import loop, parts, plan, sensed, threaded
 from swarmfield.fields.avoidance import POSITION_ERROR
 from swarmfield.fields.command import R_ATTRACT, REFERENCE_COLUMNS, TERMS
 from swarmfield.reference import FixedReference
@@ -94,8 +94,8 @@ class _Static:
             return (lst.ref_in, lst.ws, lst.start, lst.partner, lst.ref, True, lst.nx, lst.ny,
                     lst.nz)  # fmt: skip
         m = act.size
-        start, partner, ref = loop.new_list(m)
-        return (_list_ref(state), loop.new_workspace(m), start, partner, ref, False, 1, 1, 1)
+        start, partner, ref = parts.new_list(m)
+        return (_list_ref(state), parts.new_workspace(m), start, partner, ref, False, 1, 1, 1)
 
     def keep_list(self, ws: Any, start: Any, ref: Any, order: Any, out: tuple, rl: float) -> Any:
         """Keep the neighbour list a call ended with (``order``: the live rows as it ended;

@@ -1,22 +1,22 @@
 """The threaded driver of the fused step: each step's parts as work items on a thread pool.
 
 For a large swarm one step costs milliseconds, so a Python loop over the steps costs nothing
-measurable; within a step the compiled parts (:mod:`.loop`) release the GIL and run on
+measurable; within a step the compiled parts (:mod:`.parts`) release the GIL and run on
 ``workers`` threads: the calling thread and ``workers − 1`` pool threads, each taking the
 next work item of a part when it finishes one (:func:`_share`):
 
-1. :func:`loop.build` (one work item, on the calling thread): the cell list and the
+1. :func:`parts.build` (one work item, on the calling thread): the cell list and the
    canonical order;
 2. the neighbour sweep: dense layout, the even cell layers split into work items of nearly
    equal numbers of robots, then the odd ones; hashed layout, chunks of robots;
-3. :func:`loop.rows`: the command and vehicle step, robots split into work items.
+3. :func:`parts.rows`: the command and vehicle step, robots split into work items.
 
 With the neighbour list (:func:`loop.kernel_listed`), part 1 is nothing while the list
-holds (the last step's part 3, :func:`loop.rows_listed`, has put the positions into the
-list's slots; on a call's first step :func:`loop.list_load` does, robots split into work
-items), else a build: :func:`loop.list_cells` (one work item), then :func:`_listing` (the
+holds (the last step's part 3, :func:`parts.rows_listed`, has put the positions into the
+list's slots; on a call's first step :func:`parts.list_load` does, robots split into work
+items), else a build: :func:`parts.list_cells` (one work item), then :func:`_listing` (the
 layers listed in parts, the parts joined); part 2 sweeps the list's layers as the cells'
-(:func:`loop.list_part`); part 3 is :func:`loop.rows_listed`.
+(:func:`parts.list_part`); part 3 is :func:`parts.rows_listed`.
 
 Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
 positions and rows alone (with the list: by the positions at its build), so the result is
@@ -32,7 +32,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from swarmfield.compiled import loop
+from swarmfield.compiled import loop, parts
 from swarmfield.neighbors import sweep, verlet
 
 #: Work items per worker thread and part of a step (several, for load balance).
@@ -77,19 +77,19 @@ def _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start, partner, lref) -
     layers = nz if three else ny
     splits = _layer_splits(ws.starts, per, layers, 0, len(mem), 1)
     cuts = [(t0 * per, t1 * per) for t0, t1 in splits]
-    parts = _share(pool, helpers, loop.list_some,
+    pieces = _share(pool, helpers, parts.list_some,
                    [(nx, ny, nz, tb, rl, ws, c0, c1, start, mem[j])
                     for j, (c0, c1) in enumerate(cuts)])  # fmt: skip
-    mem[: len(parts)] = [p for p, _ in parts]
-    counts = [int(e) for _, e in parts]
+    mem[: len(pieces)] = [p for p, _ in pieces]
+    counts = [int(e) for _, e in pieces]
     total = sum(counts)
     if partner.size < total:
         partner = np.empty(total + total // 4, dtype=verlet.PARTNER)
     offs = np.cumsum([0, *counts])
     starts = ws.starts
-    _share(pool, helpers, loop.list_join,
+    _share(pool, helpers, parts.list_join,
            [(p, e, int(off), int(starts[c0]), int(starts[c1]), start, partner, ws, lref)
-            for (p, e), off, (c0, c1) in zip(parts, offs[:-1], cuts, strict=True)])  # fmt: skip
+            for (p, e), off, (c0, c1) in zip(pieces, offs[:-1], cuts, strict=True)])  # fmt: skip
     start[start.size - 1] = total
     return partner
 
@@ -119,19 +119,19 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     partner, ref, kept, nx, ny, nz), that kernel (same result)."""
     x0, alive, act, group, n, ref, tb = args
     m = act.size
-    X, ids, grp = loop.gather(x0, act, group)
+    X, ids, grp = parts.gather(x0, act, group)
     XN = np.empty_like(X)
     items = workers * ITEMS_PER_WORKER
     listed = False
     if listing is None:
-        ws = loop.new_workspace(m)
+        ws = parts.new_workspace(m)
     else:
         ref0, skin, ws, start, partner, lref, listed, nx, ny, nz = listing
         rl = tb.rc + skin
         room = verlet.FIRST_ROOM * (m // items + 1) + sweep.BUFFER
         mem = [np.empty(room, dtype=verlet.PARTNER) for _ in range(items)]  # the parts of a build
         if not listed:
-            listed, nx, ny, nz, partner = loop.list_start(ref0, act, ids, grp, tb, rl, ws, start,
+            listed, nx, ny, nz, partner = parts.list_start(ref0, act, ids, grp, tb, rl, ws, start,
                                                           partner, lref)  # fmt: skip
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
@@ -148,19 +148,19 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
         for s in range(n):
             k = s if ref.shape[0] > 1 else 0
             if listing is None:  # one work item each
-                ok, dense, nx, ny, nz, mask = loop.build(X, ids, grp, tb, ws)
+                ok, dense, nx, ny, nz, mask = parts.build(X, ids, grp, tb, ws)
             else:  # the positions into the list's slots, on threads; a build where needed
                 keep = False
                 if listed:
                     if not loaded:
                         jobs = [(lo, hi, X, tb, ws, lref) for lo, hi in robot_items]
-                        got = _share(pool, helpers, loop.list_load, jobs)
+                        got = _share(pool, helpers, parts.list_load, jobs)
                         inside, worst = all(g[0] for g in got), max(g[1] for g in got)
                     keep = inside and verlet.stays(worst, skin)
                 if keep:
                     ok = dense = True
                 else:
-                    ok, dense, nx, ny, nz, mask, listed = loop.list_cells(X, ids, grp, tb, rl, ws)
+                    ok, dense, nx, ny, nz, mask, listed = parts.list_cells(X, ids, grp, tb, rl, ws)
                     if listed:
                         partner = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
                                            partner, lref)  # fmt: skip
@@ -172,19 +172,19 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                     layers = nz if three else ny
                     per_layer = nx * ny if three else nx
                     for phase in (0, 1):
-                        parts = _layer_splits(ws.starts, per_layer, layers, phase, items)
+                        ranges = _layer_splits(ws.starts, per_layer, layers, phase, items)
                         if listed:
                             jobs = [(phase, t0, t1, nx, ny, tb, ws, start, partner)
-                                    for t0, t1 in parts]  # fmt: skip
-                            _share(pool, helpers, loop.list_part, jobs)
+                                    for t0, t1 in ranges]  # fmt: skip
+                            _share(pool, helpers, parts.list_part, jobs)
                         else:
-                            jobs = [(phase, t0, t1, nx, ny, nz, tb, ws) for t0, t1 in parts]
-                            _share(pool, helpers, loop.dense_part, jobs)
+                            jobs = [(phase, t0, t1, nx, ny, nz, tb, ws) for t0, t1 in ranges]
+                            _share(pool, helpers, parts.dense_part, jobs)
                 else:
-                    _share(pool, helpers, loop.hashed_part,
+                    _share(pool, helpers, parts.hashed_part,
                            [(c0, c1, mask, tb, ws) for c0, c1 in chunk_items])  # fmt: skip
-            if listing is not None and listed:  # and the next step's slots
-                got = _share(pool, helpers, loop.rows_listed,
+            if listed:  # (never without the list) and the next step's slots
+                got = _share(pool, helpers, parts.rows_listed,
                              [(lo, hi, X, ws, ref, k, tb, XN, near, clear, lref)
                               for lo, hi in robot_items])  # fmt: skip
                 bad = sum(g[0] for g in got)
@@ -192,21 +192,21 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                 loaded = True
             else:
                 bad = sum(
-                    _share(pool, helpers, loop.rows,
+                    _share(pool, helpers, parts.rows,
                            [(lo, hi, X, ws, ref, k, tb, XN, near, clear) for lo, hi in robot_items])
                 )  # fmt: skip
                 loaded = False
             X, XN = XN, X
             if listing is None:
-                loop.commit(ws, ids, grp)
+                parts.commit(ws, ids, grp)
             elif s == 0 or not keep:  # else the canonical order is already the internal one
-                loop.commit_listed(ws, ids, grp)
+                parts.commit_listed(ws, ids, grp)
             done += 1
             if bad:
                 status = loop.STATUS_NONFINITE
                 break
-    x, near_all, clear_all = loop.scatter(x0, alive, X, ids, near, clear, tb)
+    x, near_all, clear_all = parts.scatter(x0, alive, X, ids, near, clear, tb)
     if listing is None:
         return x, near_all, clear_all, done, status, ids
-    out = loop.ref_out(x0.shape[0], ws, lref, rl, listed)
+    out = parts.ref_out(x0.shape[0], ws, lref, rl, listed)
     return x, near_all, clear_all, done, status, ids, out, partner, listed, nx, ny, nz

@@ -1,0 +1,194 @@
+"""The threaded driver's parts of the fused step: each one compiled entry point that releases
+the GIL, run as a work item by :mod:`.threaded`.
+
+They are the pieces of :func:`.loop.kernel_serial` and :func:`.loop.kernel_listed` (the same
+compiled helpers, so the threaded step is bitwise the serial one): the start of a call
+(:func:`gather`, :func:`new_workspace`, :func:`new_list`, :func:`list_start`), a step's parts
+without the neighbour list (:func:`build`, :func:`dense_part`, :func:`hashed_part`,
+:func:`rows`, :func:`commit`) and with it (:func:`list_load`, :func:`list_cells`,
+:func:`list_some`, :func:`list_join`, :func:`list_part`, :func:`rows_listed`,
+:func:`commit_listed`), and the end (:func:`ref_out`, :func:`scatter`). :func:`list_rebuild`
+builds the list on one thread, as the serial kernel does, for the benchmarks and tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmfield._jit import driver
+from swarmfield.compiled import lanes
+from swarmfield.compiled.loop import (
+    _cells_at,
+    _commit,
+    _commit_listed,
+    _gather,
+    _list_build,
+    _list_start,
+    _ref_out,
+    _scatter,
+)
+from swarmfield.fields import avoidance as av
+from swarmfield.fields.command import reference_at
+from swarmfield.neighbors import cells, sweep, verlet
+
+
+@driver
+def gather(x0, act, group):
+    """Threaded driver, start: the live robots' states, rows and groups."""
+    return _gather(x0, act, group)
+
+
+@driver
+def new_workspace(m):
+    """Threaded driver: the cell-list workspace for m robots."""
+    return cells.workspace(m)
+
+
+@driver
+def build(X, ids, grp, tb, ws):
+    """Threaded driver, step part 1: the cell list (or the plain copy for all pairs / no
+    avoidance); returns (ok, dense, nx, ny, nz, mask)."""
+    if not tb.avoid_on:
+        return cells.load_unsorted(X, tb.dim, ids, grp, ws), True, 1, 1, 1, 0
+    return cells.build(X, tb.dim, ids, grp, cells.cell_side(tb.rc, ids.size), ws)
+
+
+@driver
+def dense_part(phase, t0, t1, nx, ny, nz, tb, ws):
+    """Threaded driver, part 2 (dense layout): layers 2t + phase, t0 ≤ t < t1."""
+    sweep.dense_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
+                       tb.dim == 3, nx, ny, nz, tb.rc * tb.rc, ws)  # fmt: skip
+
+
+@driver
+def hashed_part(c0, c1, mask, tb, ws):
+    """Threaded driver, part 2 (hashed layout): chunks c0 ≤ c < c1."""
+    sweep.hashed_chunks(av.avoidance_pair_eq11, tb.avoid, c0, c1, tb.dim == 3, mask,
+                        tb.rc * tb.rc, ws)  # fmt: skip
+
+
+@driver
+def rows(lo, hi, X, ws, R, k, tb, XN, near, clear):
+    """Threaded driver, part 3: command and vehicle step of the live robots lo … hi − 1 in
+    canonical order, under the reference of step k (:func:`.lanes.rows_part`).
+
+    Robot u reads its state X[order[u]] (internal order), its group ``ws.stab[u]`` and its
+    robot–robot sum ``ws.acc[u]``, and writes its new state XN[u] and its diagnostics near[u]
+    (ft to the nearest neighbour within the cut-off), clear[u] (ft to the nearest obstacle
+    surface): XN is in canonical order, the next step's internal order. Returns how many new
+    states are not finite.
+    """
+    return lanes.rows_part(lo, hi, X, ws, reference_at(R, k), tb, XN, near, clear,
+                           np.bool_(False), ws.sp)[0]  # fmt: skip
+
+
+@driver
+def rows_listed(lo, hi, X, ws, R, k, tb, XN, near, clear, built):
+    """Threaded driver, part 3 with the neighbour list: :func:`rows`, each new position also
+    loaded into its slot for the next step (the list's build positions ``built``). Returns
+    (bad, inside, worst) (:func:`.lanes.batch`)."""
+    return lanes.rows_part(lo, hi, X, ws, reference_at(R, k), tb, XN, near, clear,
+                           np.bool_(True), built)  # fmt: skip
+
+
+@driver
+def commit(ws, ids, grp):
+    """Threaded driver, end of a step: the canonical order becomes the internal one."""
+    _commit(ws, ids, grp)
+
+
+@driver
+def new_list(m):
+    """Threaded driver: the neighbour list's arrays for m robots (start, partner, ref)."""
+    return verlet.new_list(m)
+
+
+@driver
+def list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref):
+    """Threaded driver, start with the neighbour list (:func:`_list_start`)."""
+    return _list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref)
+
+
+@driver
+def list_load(lo, hi, X, tb, ws, ref):
+    """Threaded driver, step part 1 with the neighbour list: canonical slots lo … hi − 1
+    (:func:`swarmfield.neighbors.verlet.load`); returns (ok, worst)."""
+    return verlet.load(lo, hi, X, tb.dim, ws, ref)
+
+
+@driver
+def list_cells(X, ids, grp, tb, rl, ws):
+    """Threaded driver, a build of the neighbour list, part 1 (one work item): the cell list
+    of side rl (ft), or of side r_c for a swarm too packed for a list; returns (ok, dense,
+    nx, ny, nz, mask, listed) (:func:`_cells_at`)."""
+    return _cells_at(X, ids, grp, tb, rl, ws)
+
+
+@driver
+def list_some(nx, ny, nz, tb, rl, ws, c0, c1, start, part):
+    """Threaded driver, a build of the neighbour list, part 2: the partners of the robots of
+    cells c0 … c1 − 1 into ``part`` (:func:`swarmfield.neighbors.verlet.listing_part`)."""
+    return verlet.listing_part(tb.dim == 3, nx, ny, nz, rl * rl, ws, c0, c1, start, part)
+
+
+@driver
+def list_join(part, e, off, a0, a1, start, partner, ws, ref):
+    """Threaded driver, a build of the neighbour list, part 3: one part into place
+    (:func:`swarmfield.neighbors.verlet.listing_join`)."""
+    verlet.listing_join(part, e, off, a0, a1, start, partner, ws, ref)
+
+
+@driver
+def list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
+    """A build of the neighbour list on one thread (cells of side rl, then
+    :func:`~swarmfield.neighbors.verlet.listing`), as :func:`kernel_listed` builds it: for the
+    benchmarks and tests that time or check the parts (the threaded driver lists on threads)."""
+    return _list_build(X, ids, grp, tb, rl, ws, start, partner, ref)
+
+
+@driver
+def list_part(phase, t0, t1, nx, ny, tb, ws, start, partner):
+    """Threaded driver, part 2 with the neighbour list: layers 2t + phase, t0 ≤ t < t1."""
+    verlet.list_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
+                       tb.dim == 3, nx, ny, tb.rc * tb.rc, ws, start, partner)  # fmt: skip
+
+
+@driver
+def commit_listed(ws, ids, grp):
+    """Threaded driver, end of a step with the neighbour list (:func:`_commit_listed`)."""
+    _commit_listed(ws, ids, grp)
+
+
+@driver
+def ref_out(big, ws, ref, rl, listed):
+    """Threaded driver, end with the neighbour list: the build positions by row (N, 4)."""
+    return _ref_out(big, ws, ref, rl, listed)
+
+
+@driver
+def scatter(x0, alive, X, ids, near, clear, tb):
+    """Threaded driver, end: state and diagnostics by row."""
+    return _scatter(x0, alive, X, ids, near, clear, tb)
+
+
+__all__ = [
+    "build",
+    "commit",
+    "commit_listed",
+    "dense_part",
+    "gather",
+    "hashed_part",
+    "list_cells",
+    "list_join",
+    "list_load",
+    "list_part",
+    "list_rebuild",
+    "list_some",
+    "list_start",
+    "new_list",
+    "new_workspace",
+    "ref_out",
+    "rows",
+    "rows_listed",
+    "scatter",
+]
