@@ -10,7 +10,7 @@ import oracles as O
 import pandas as pd
 import pytest
 
-from swarmfield import engine
+from swarmfield import compiled, engine
 from swarmfield.run import run
 from swarmfield.scenario.load import ScenarioError
 from swarmfield.simulation import Simulation
@@ -254,17 +254,11 @@ def test_groups_of_different_avoidance_forms_in_one_sweep_match_the_oracle():
         groups.append({"name": name, "vehicle": "point", "positions": pts.tolist(),
                        "avoidance": {"distance": 4.0, "tol": 0.0, **avoid}})  # fmt: skip
     sim = Simulation({"duration": 1.0, "swarm": {"groups": groups}})
-    forms = {int(r["form"]) for r in compiled_tables(sim).avoid}
+    tables = compiled.kernel_args(sim.model, sim.state, 1)[0][6]
+    forms = {int(r["form"]) for r in tables.avoid}
     assert forms == {0, 1, 2}
     s = sim.state
     terms, _ = engine.command_terms(sim.model, s.positions, s.alive, sim.reference(), s.group)
     want, _, _ = O.command_terms(sim.model, s.positions, s.alive, sim.reference(), s.group)
     np.testing.assert_allclose(terms["robots"], want["robots"], rtol=1e-12, atol=1e-14)
     assert np.abs(want["robots"]).max() > 0.1  # the pairs are near enough to matter
-
-
-def compiled_tables(sim):
-    """The compiled step's tables for the simulation's model and state."""
-    from swarmfield import compiled
-
-    return compiled.kernel_args(sim.model, sim.state, 1)[0][6]
