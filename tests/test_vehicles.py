@@ -539,3 +539,17 @@ def test_discretisation_is_cached_and_read_only():
     ad, bd = discrete_loop(p, DT)
     assert discrete_loop(RCTruck(), DT)[0] is ad
     assert not ad.flags.writeable and not bd.flags.writeable
+
+
+def test_the_command_norm_is_the_plain_norm_to_the_bit_and_cannot_overflow():
+    """Eq. (24)'s |c| is sqrt(x² + y²) of the command to the bit (the norm scales the
+    components by a power of two of its cap, which is exact, and has no division), and stays
+    finite where the plain squares overflow (a cap beyond 1e150: κ tiny)."""
+    rng = np.random.default_rng(3)
+    c = rng.normal(size=(2000, 2)) * 10.0 ** rng.uniform(-6, 6, size=(2000, 1))
+    for kappa in (0.7, 3.0, 1e-3):
+        v = speed_setpoint(c, kappa, 1e9)  # unsaturated: κ·|c|
+        np.testing.assert_array_equal(v, kappa * np.sqrt(c[:, 0] ** 2 + c[:, 1] ** 2))
+    huge = np.array([[1e200, -1e200], [3e199, 4e199], [-1e-300, 0.0]])
+    v = speed_setpoint(huge, 1e-200, 20.0)  # cap 2e201: the plain squares overflow
+    assert_allclose(v, 1e-200 * np.hypot(huge[:, 0], huge[:, 1]), rtol=4e-16, atol=0)

@@ -55,19 +55,22 @@ def clip(a, lo, hi):
 def command_norm(cx, cy, cz, cap):
     """min(|c|, cap) without overflow for any finite command c.
 
-    With the components clipped to ±cap first (which changes the norm only where it already
-    exceeds cap), cap ≤ 1e150 keeps the plain sqrt(x² + y² + z²) from overflowing; a larger
-    cap scales by the largest component first. Both are computed and one selected (no
-    branch: the fused step evaluates it in vectorised loops over robots).
+    The components are clipped to ±cap (which changes the norm only where it already exceeds
+    cap) and scaled by 2^−k, 2^k the power of two of cap (|k| ≤ 1000), so that their squares
+    cannot overflow: sqrt(x² + y² + z²) of the scaled components, times 2^k. Scaling by a power
+    of two is exact, so this is the plain sqrt(x² + y² + z²) to the bit wherever that neither
+    overflows nor underflows (cap = 1 scales by 1). One square root, no division and no
+    branch: the fused step evaluates it in vectorised loops over robots.
     """
     x = clip(cx, -cap, cap)
     y = clip(cy, -cap, cap)
     z = clip(cz, -cap, cap)
-    plain = fm.sqrt(x * x + y * y + z * z)
-    m = max(abs(x), abs(y), abs(z))
-    d = fm.select(m == 0.0, 1.0, m)
-    scaled = fm.select(m == 0.0, 0.0, m * fm.sqrt((x / d) ** 2 + (y / d) ** 2 + (z / d) ** 2))
-    return min(fm.select(cap <= 1e150, plain, scaled), cap)
+    k = min(max(((fm.float_to_bits(cap) >> 52) & 2047) - 1023, -1000), 1000)
+    down = fm.pow2(-k)
+    xs = x * down
+    ys = y * down
+    zs = z * down
+    return min(fm.sqrt(xs * xs + ys * ys + zs * zs) * fm.pow2(k), cap)
 
 
 @scalar
