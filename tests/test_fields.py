@@ -610,3 +610,72 @@ def test_the_equations_run_only_in_compiled_code():
     else:
         with pytest.raises(TypeError, match="s_out_eq3 runs only inside swarmfield's compiled"):
             s_out_eq3(3.0, 0.2)
+
+
+# --- the formation's code paths in the fused step ---------------------------------------------
+
+_REF = (0.5, -0.25, 0.0, 0.3, math.cos(0.3), math.sin(0.3), 0.0, 0.0, 0.0, 0.0)
+
+
+def _formation_loop(form):
+    import numba
+
+    from swarmfield.fields.command import formation_terms_eq15_16
+
+    @numba.njit(error_model="numpy")
+    def loop(F, q, out):
+        for i in range(q.shape[0]):
+            t = formation_terms_eq15_16(q[i, 0], q[i, 1], 0.0, _REF, F, form)
+            for k in range(4):
+                out[i, k, 0] = t[k][0]
+                out[i, k, 1] = t[k][1]
+                out[i, k, 2] = t[k][2]
+
+    return loop
+
+
+def test_the_common_formation_compiles_its_own_path_only():
+    """The fused step compiles its loop over robots for the common formation shape (Table I's
+    ring: unit d, limiting on, circulating, corrected, no plane term) with that shape's flags
+    as constants, and one loop for any other shape that reads them from the record. The two
+    give the same terms to the bit for a record of the common shape; the common loop holds
+    only its own path: three exponentials (S_out, S_in, N⊥; each rounds once,
+    ``llvm.floor``) where the loop reading the record holds five (the gradient's and the
+    plane term's besides), and fewer divisions. Every other shape is FORM_OTHER."""
+    import re
+
+    from swarmfield.fields.formation import (
+        FORM_ANY,
+        FORM_MAIN,
+        FORM_OTHER,
+        formation_record,
+        formation_table,
+    )
+
+    assert formation_record(TABLE1).form == FORM_MAIN
+    others = [
+        {"circulate": "none"}, {"gradient": "scaled"}, {"gradient": "radial"},
+        {"limiting": False}, {"inner": "s_attract"}, {"perp_literal": True},
+        {"n_perp_literal": True}, {"widths": (3.091, 3.091, 3.091)},
+        {"widths": (3.091, 3.091, 3.091), "shape": "shell"},
+    ]  # fmt: skip
+    for change in others:
+        assert formation_record(FormationParams(**change)).form == FORM_OTHER, change
+    main, any_ = _formation_loop(FORM_MAIN), _formation_loop(FORM_ANY)
+    F = formation_table([TABLE1])[0]
+    q = np.random.default_rng(0).uniform(-30.0, 30.0, (257, 2))
+    q[0] = _REF[:2]  # the centre itself
+    t_main, t_any = np.zeros((q.shape[0], 4, 3)), np.zeros((q.shape[0], 4, 3))
+    main(F, q, t_main)
+    any_(F, q, t_any)
+    np.testing.assert_array_equal(t_main, t_any)
+    want = formation_terms(q, _REF[:2], TABLE1, heading=0.3)  # the array API: the record's path
+    for k, name in enumerate(("out", "perp", "in", "plane")):
+        np.testing.assert_array_equal(t_main[:, k, :2], want[name])
+
+    def count(fn, what):
+        return len(re.findall(what, fn.inspect_llvm(fn.signatures[0])))
+
+    assert count(main, r"call [^\n]*@llvm\.floor") == 3
+    assert count(any_, r"call [^\n]*@llvm\.floor") == 5
+    assert count(main, r" fdiv ") < count(any_, r" fdiv ")

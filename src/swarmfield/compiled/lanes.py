@@ -7,8 +7,11 @@ that group, in canonical order); a full batch, and at the end every partial one,
 stages of :func:`batch`:
 
 1. gather: each lane's full row (the vehicle state) and robot–robot sum into stack arrays;
-2. the formation, attraction and robot terms of eq. (15)/(16)
-   (:func:`~swarmfield.fields.command.field_terms_eq15_16`), over the lanes;
+2. the formation and robot terms of eq. (15)/(16)
+   (:func:`~swarmfield.fields.command.formation_terms_eq15_16`, in a loop compiled for the
+   common formation shape alone or one for any shape), then the attraction
+   (:func:`~swarmfield.fields.command.attraction_term_eq15_16`) only where there is an
+   attractive point, over the lanes;
 3. for each obstacle in turn, its term of eq. (11) (:func:`~swarmfield.fields.avoidance.
    obstacle_eq11`), over the lanes; then the sum of eq. (15)/(16)
    (:func:`~swarmfield.fields.command.command_sum_eq15_16`);
@@ -29,12 +32,21 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from swarmfield import _math as fm
 from swarmfield._jit import inline, scalar, stage
 from swarmfield._scratch import floats, ints, wide_vectors
 from swarmfield.compiled.plan import MIXED_MODELS
 from swarmfield.fields.avoidance import obstacle_eq11
-from swarmfield.fields.command import command_sum_eq15_16, field_terms_eq15_16
+from swarmfield.fields.command import (
+    R_ATTRACT,
+    attraction_term_eq15_16,
+    command_sum_eq15_16,
+    formation_part_eq15_16,
+    formation_terms_eq15_16,
+)
+from swarmfield.fields.formation import FORM_ANY, FORM_MAIN
 from swarmfield.neighbors.verlet import load_slot
 from swarmfield.vehicles.base import POINT, RC_TRUCK, UNICYCLE, load_row, store_row
 from swarmfield.vehicles.point import point_step_row
@@ -84,6 +96,27 @@ def _put_row(N, j, new):
 
 
 @inline
+def _formation_lanes(W, S, ref, F, form):
+    """Stage 2 for the formation's code path ``form`` (a constant: FORM_MAIN or FORM_ANY,
+    :func:`~swarmfield.fields.formation.formation_eq6`): the first part of the sum of eq.
+    (15)/(16) of each lane into the first three rows of S (which hold its robot–robot sum),
+    the obstacles' sums cleared. Inlined into :func:`batch` once for each path, so that the
+    common shape's loop holds none of the other paths' code."""
+    for j in range(LANES):
+        out, perp, inner, plane = formation_terms_eq15_16(W[j], W[LANES + j], W[2 * LANES + j],
+                                                          ref, F, form)  # fmt: skip
+        part = formation_part_eq15_16(out, perp, inner, plane,
+                                      (S[j], S[LANES + j], S[2 * LANES + j]))  # fmt: skip
+        S[j] = part[0]
+        S[LANES + j] = part[1]
+        S[2 * LANES + j] = part[2]
+        S[6 * LANES + j] = 0.0
+        S[7 * LANES + j] = 0.0
+        S[8 * LANES + j] = 0.0
+        S[9 * LANES + j] = math.inf
+
+
+@inline
 def _vehicle_lanes(step_row, W, S, V, N):
     """Stage 4 for one vehicle model: N ← ``step_row`` of each lane's row W under its command
     (the first three rows of S). Inlined into :func:`batch` with the model's function, so
@@ -121,21 +154,24 @@ def batch(idx, n, X, ws, ref, tb, models, g, XN, near, clear, pre, built):
         S[j] = acc[u, 0]
         S[LANES + j] = acc[u, 1]
         S[2 * LANES + j] = acc[u, 2]
-    for j in range(LANES):  # 2. formation, robots, attraction
-        part, att = field_terms_eq15_16(
-            W[j], W[LANES + j], W[2 * LANES + j], ref, F, T,
-            (S[j], S[LANES + j], S[2 * LANES + j]),
-        )  # fmt: skip
-        S[j] = part[0]
-        S[LANES + j] = part[1]
-        S[2 * LANES + j] = part[2]
-        S[3 * LANES + j] = att[0]
-        S[4 * LANES + j] = att[1]
-        S[5 * LANES + j] = att[2]
-        S[6 * LANES + j] = 0.0
-        S[7 * LANES + j] = 0.0
-        S[8 * LANES + j] = 0.0
-        S[9 * LANES + j] = math.inf
+    # 2. formation and robots, in the loop compiled for the group's formation path (the
+    # common shape's alone, or any); then the attraction, only where there is an attractive
+    # point (eq. 14, zero without: the loop's branch on it would compute it everywhere)
+    if F.form == FORM_MAIN:  # (int64: one compiled formation_eq6 for each path, not per literal)
+        _formation_lanes(W, S, ref, F, np.int64(FORM_MAIN))
+    else:
+        _formation_lanes(W, S, ref, F, np.int64(FORM_ANY))
+    if T.on and ref[R_ATTRACT] != 0.0:
+        for j in range(LANES):
+            ax, ay, az = attraction_term_eq15_16(W[j], W[LANES + j], W[2 * LANES + j], ref, T)
+            S[3 * LANES + j] = ax
+            S[4 * LANES + j] = ay
+            S[5 * LANES + j] = az
+    else:
+        for j in range(LANES):
+            S[3 * LANES + j] = 0.0
+            S[4 * LANES + j] = 0.0
+            S[5 * LANES + j] = 0.0
     for k in range(tb.orad.size):  # 3. obstacles, one at a time
         ox = tb.oc[k, 0]
         oy = tb.oc[k, 1]

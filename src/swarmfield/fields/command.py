@@ -22,7 +22,7 @@ from swarmfield import _math as fm
 from swarmfield._jit import inline, scalar
 from swarmfield.fields.attraction import attraction_eq14
 from swarmfield.fields.avoidance import obstacles_eq11
-from swarmfield.fields.formation import formation_eq6
+from swarmfield.fields.formation import FORM_ANY, formation_eq6
 
 #: Columns of a reference row (one row per step, or one for a fixed reference).
 REFERENCE_COLUMNS = (
@@ -45,27 +45,47 @@ TERMS = ("out", "perp", "in", "plane", "robots", "obstacles", "attract")
 
 
 @scalar
+def formation_terms_eq15_16(px, py, pz, ref, F, form):
+    """The formation's terms of eq. (15)/(16) at p (ft, world coordinates): out, perp, in and
+    plane (eq. 6), four 3-vectors. ``ref`` is the reference the robot acts on
+    (:func:`reference_at`), ``F`` its formation record and ``form`` the record's code path
+    (:data:`~swarmfield.fields.formation.FORM_ANY`: read from the record)."""
+    cx, cy, cz, heading, ch, sh, tx, ty, tz, attract_on = ref
+    ax = px - tx
+    ay = py - ty
+    az = pz - tz
+    attract_rho = fm.sqrt(ax * ax + ay * ay + az * az) if attract_on != 0.0 else 0.0
+    return formation_eq6(px - cx, py - cy, pz - cz, ch, sh, heading != 0.0, F, attract_rho, form)
+
+
+@scalar
+def attraction_term_eq15_16(px, py, pz, ref, T):
+    """The attraction term of eq. (15)/(16) at p (ft): eq. (14) toward the reference's
+    attractive point, zero without one (or with ``T`` off)."""
+    if T.on and ref[R_ATTRACT] != 0.0:
+        return attraction_eq14(px - ref[R_AX], py - ref[R_AY], pz - ref[R_AZ], T)
+    return 0.0, 0.0, 0.0
+
+
+@scalar
 def own_terms_eq15_16(px, py, pz, ref, F, T):
     """The terms of eq. (15)/(16) that depend on the robot alone, at p (ft), world
     coordinates: the formation's out, perp, in and plane terms (eq. 6) and the attraction
     (eq. 14, zero without an attractive point), five 3-vectors. ``ref`` is the reference the
     robot acts on (:func:`reference_at`), ``F`` and ``T`` its formation and attraction records.
     """
-    cx, cy, cz, heading, ch, sh, tx, ty, tz, attract_on = ref
-    qx = px - cx
-    qy = py - cy
-    qz = pz - cz
-    has_attract = attract_on != 0.0
-    ax = px - tx
-    ay = py - ty
-    az = pz - tz
-    attract_rho = fm.sqrt(ax * ax + ay * ay + az * az) if has_attract else 0.0
-    out, perp, inner, plane = formation_eq6(qx, qy, qz, ch, sh, heading != 0.0, F, attract_rho)
-    if T.on and has_attract:
-        attract = attraction_eq14(ax, ay, az, T)
-    else:
-        attract = (0.0, 0.0, 0.0)
-    return out, perp, inner, plane, attract
+    out, perp, inner, plane = formation_terms_eq15_16(px, py, pz, ref, F, FORM_ANY)
+    return out, perp, inner, plane, attraction_term_eq15_16(px, py, pz, ref, T)
+
+
+@scalar
+def formation_part_eq15_16(out, perp, inner, plane, robots):
+    """The first part of the sum of eq. (15)/(16): ((((out + perp) + in) + plane) + robots)."""
+    return (
+        (((out[0] + perp[0]) + inner[0]) + plane[0]) + robots[0],
+        (((out[1] + perp[1]) + inner[1]) + plane[1]) + robots[1],
+        (((out[2] + perp[2]) + inner[2]) + plane[2]) + robots[2],
+    )
 
 
 @scalar
@@ -74,12 +94,7 @@ def field_terms_eq15_16(px, py, pz, ref, F, T, robots):
     and the attraction term (two 3-vectors): everything but the obstacles, whose sum
     :func:`command_sum_eq15_16` adds between them."""
     out, perp, inner, plane, attract = own_terms_eq15_16(px, py, pz, ref, F, T)
-    part = (
-        (((out[0] + perp[0]) + inner[0]) + plane[0]) + robots[0],
-        (((out[1] + perp[1]) + inner[1]) + plane[1]) + robots[1],
-        (((out[2] + perp[2]) + inner[2]) + plane[2]) + robots[2],
-    )
-    return part, attract
+    return formation_part_eq15_16(out, perp, inner, plane, robots), attract
 
 
 @scalar

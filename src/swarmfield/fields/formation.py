@@ -45,6 +45,7 @@ from swarmfield.fields.limiting import (
     s_out_eq3,
 )
 from swarmfield.fields.normal import (
+    GRAD_UNIT,
     GRADIENT_MODES,
     GradientMode,
     as_rows,
@@ -61,6 +62,13 @@ Shape = Literal["ring", "shell"]
 RADIUS_ELLIPTICAL, RADIUS_EUCLIDEAN = 0, 1
 SHAPE_RING, SHAPE_SHELL = 0, 1
 INNER_S_IN, INNER_S_ATTRACT = 0, 1
+#: A formation record's ``form``, its code path: FORM_MAIN for the common shape (a ring in
+#: the horizontal plane, 2D or untilted 3D without the plane term, d of unit length, the
+#: limiting functions on with S_in inside, circulating, the corrected d⊥ and N⊥), FORM_OTHER
+#: for any other. :func:`formation_eq6` takes the path as an argument: FORM_MAIN, a constant
+#: of the fused step's loop over robots, leaves the other paths no code at all (read from
+#: the record, LLVM computes every path and selects one); FORM_ANY reads the record.
+FORM_MAIN, FORM_OTHER, FORM_ANY = 0, 1, -1
 
 #: Table I, "Circling Center Point": α = β = 3.0910 (= ln 22) 1/ft², d_c = 10 ft, α_A = 0.2,
 #: α_B = 0.001, α_C = 1 (1/ft). The defaults of :class:`FormationParams`.
@@ -155,6 +163,7 @@ FORMATION_DTYPE = np.dtype(
         ("circulate", "f8"),  # +1 ccw, −1 cw, 0 none
         ("gradient", "i8"), ("radius", "i8"), ("perp_literal", "i8"), ("n_perp_literal", "i8"),
         ("limiting", "i8"), ("inner", "i8"), ("geometry", "i8"), ("tilted", "i8"), ("plane", "i8"),
+        ("form", "i8"),  # FORM_MAIN or FORM_OTHER
         ("e1x", "f8"), ("e1y", "f8"), ("e1z", "f8"),  # the plane's axes in the formation frame
         ("e2x", "f8"), ("e2y", "f8"), ("e2z", "f8"),
         ("nx", "f8"), ("ny", "f8"), ("nz", "f8"),
@@ -204,6 +213,12 @@ def formation_record(params: FormationParams) -> np.record:
     r.e1x, r.e1y, r.e1z = e1
     r.e2x, r.e2y, r.e2z = e2
     r.nx, r.ny, r.nz = n
+    main = (
+        r.geometry == SHAPE_RING and not r.tilted and not r.plane and r.gradient == GRAD_UNIT
+        and r.limiting and r.inner == INNER_S_IN and r.circulate != 0.0
+        and not r.perp_literal and not r.n_perp_literal
+    )  # fmt: skip
+    r.form = FORM_MAIN if main else FORM_OTHER
     return r
 
 
@@ -227,13 +242,19 @@ def _one_table(params: FormationParams) -> np.recarray:
 def to_local(qx, qy, qz, ch, sh, turned, F):
     """World offset Δ = p − c → (a, b, h): the formation frame (turned by the heading, with
     cosine ch and sine sh, when ``turned``), then the plane's axes e1, e2, n̂ of ``F``."""
+    return _to_local(qx, qy, qz, ch, sh, turned, F.tilted, F)
+
+
+@scalar
+def _to_local(qx, qy, qz, ch, sh, turned, tilted, F):
+    """:func:`to_local`, with F's plane tilted or not (``tilted``)."""
     if turned:
         lx = qx * ch + qy * sh
         ly = qx * (-sh) + qy * ch
     else:
         lx = qx
         ly = qy
-    if F.tilted:
+    if tilted:
         return (
             lx * F.e1x + ly * F.e1y + qz * F.e1z,
             lx * F.e2x + ly * F.e2y + qz * F.e2z,
@@ -243,9 +264,9 @@ def to_local(qx, qy, qz, ch, sh, turned, F):
 
 
 @scalar
-def to_world(va, vb, vh, ch, sh, turned, F):
-    """Inverse of :func:`to_local` for a vector (va, vb, vh)."""
-    if F.tilted:
+def to_world(va, vb, vh, ch, sh, turned, tilted, F):
+    """Inverse of :func:`to_local` for a vector (va, vb, vh), F's plane ``tilted`` or not."""
+    if tilted:
         vx = va * F.e1x + vb * F.e2x + vh * F.nx
         vy = va * F.e1y + vb * F.e2y + vh * F.ny
         vz = va * F.e1z + vb * F.e2z + vh * F.nz
@@ -279,25 +300,31 @@ def formation_radius_r(a, b, h, F):
 
 
 @scalar
-def formation_eq6(qx, qy, qz, ch, sh, turned, F, attract_rho):
+def formation_eq6(qx, qy, qz, ch, sh, turned, F, attract_rho, form):
     """Eq. (6) for one robot at offset Δ = p − c (ft, world): each term in world coordinates.
 
     Returns (out, perp, inner, plane), four 3-vectors: S_out·(−d), N⊥·d⊥, S_in·d (or
     S_attract(ρ_attract)·d with ``inner = "s_attract"``, the printed eq. (16); or plain d with
     ``limiting`` off), and the plane term of a 3D ring (zero otherwise). ``attract_rho`` is the
-    distance (ft) to the attractive point (used only by "s_attract").
+    distance (ft) to the attractive point (used only by "s_attract"). ``form`` is the code path:
+    F's own (``F.form``) or FORM_ANY (the path read from F's fields; the same values).
     """
-    a, b, h = to_local(qx, qy, qz, ch, sh, turned, F)
-    ring = F.geometry == SHAPE_RING
+    main = form == FORM_MAIN  # the common shape's flags as constants (see FORM_MAIN)
+    tilted = fm.select(main, 0, F.tilted)
+    ring = fm.select(main, True, F.geometry == SHAPE_RING)
+    limiting = fm.select(main, 1, F.limiting)
+    circulating = fm.select(main, True, F.circulate != 0.0)
+    a, b, h = _to_local(qx, qy, qz, ch, sh, turned, tilted, F)
     r = formation_radius_r(a, b, h, F)
     hd = 0.0 if ring else h  # a ring's d lies in its plane
-    dx, dy, dz = direction_eq2(a, b, hd, F.wx, F.wy, F.wz, F.gradient, F.scale_length)
-    if F.limiting:
+    gradient = fm.select(main, GRAD_UNIT, F.gradient)
+    dx, dy, dz = direction_eq2(a, b, hd, F.wx, F.wy, F.wz, gradient, F.scale_length)
+    if limiting:
         so = s_out_eq3(r, F.alpha_out)
         ox, oy, oz = -so * dx, -so * dy, -so * dz
         # S_attract(ρ) of eq. (12) is eq. (5) with d_c = 0: S_in(ρ; α_attract, 0), the same
         # bits; one sigmoid of the selected arguments (no branch)
-        attract = F.inner == INNER_S_ATTRACT
+        attract = fm.select(main, False, F.inner == INNER_S_ATTRACT)
         si = s_in_eq5(
             fm.select(attract, attract_rho, r),
             fm.select(attract, F.alpha_attract, F.alpha_in),
@@ -308,21 +335,21 @@ def formation_eq6(qx, qy, qz, ch, sh, turned, F, attract_rho):
         ox, oy, oz = 0.0, 0.0, 0.0
         ix, iy, iz = dx, dy, dz
     s = F.circulate
-    if s != 0.0:
-        band = n_perp_eq4(r, F.alpha_perp, F.d_c, F.n_perp_literal)
-        px, py, pz = perpendicular_eq6(dx, dy, dz, s, F.perp_literal)
+    if circulating:
+        band = n_perp_eq4(r, F.alpha_perp, F.d_c, fm.select(main, 0, F.n_perp_literal))
+        px, py, pz = perpendicular_eq6(dx, dy, dz, s, fm.select(main, 0, F.perp_literal))
         vx, vy, vz = band * px, band * py, band * pz
     else:
         vx, vy, vz = 0.0, 0.0, 0.0
-    if F.plane:
+    if fm.select(main, 0, F.plane):
         hz = -s_in_eq5(h, F.alpha_plane, 0.0)
     else:
         hz = 0.0
     return (
-        to_world(ox, oy, oz, ch, sh, turned, F),
-        to_world(vx, vy, vz, ch, sh, turned, F),
-        to_world(ix, iy, iz, ch, sh, turned, F),
-        to_world(0.0, 0.0, hz, ch, sh, turned, F),
+        to_world(ox, oy, oz, ch, sh, turned, tilted, F),
+        to_world(vx, vy, vz, ch, sh, turned, tilted, F),
+        to_world(ix, iy, iz, ch, sh, turned, tilted, F),
+        to_world(0.0, 0.0, hz, ch, sh, turned, tilted, F),
     )
 
 
@@ -336,7 +363,7 @@ def _terms_rows(q, ch, sh, turned, Ft, rho, out):
     three = q.shape[1] == 3
     for i in range(q.shape[0]):
         qz = q[i, 2] if three else 0.0
-        terms = formation_eq6(q[i, 0], q[i, 1], qz, ch, sh, turned, F, rho[i])
+        terms = formation_eq6(q[i, 0], q[i, 1], qz, ch, sh, turned, F, rho[i], FORM_ANY)
         for k in range(4):
             out[k, i, 0] = terms[k][0]
             out[k, i, 1] = terms[k][1]
