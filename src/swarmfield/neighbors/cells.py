@@ -31,6 +31,9 @@ MAX_COORD = 1e150  # ft; larger coordinates would overflow ρ²
 _EPS = float(np.finfo(np.float64).eps)
 #: Columns of the accumulator: the sum (x, y, z) and the least ρ² within the cut-off.
 ACC_COLUMNS = 4
+#: Unsigned offsets into a flat view of the positions ``sp`` (m, 3) (:func:`row3`).
+U1, U2 = np.uint64(1), np.uint64(2)
+_U3 = np.uint64(3)
 
 
 class Workspace(NamedTuple):
@@ -76,6 +79,15 @@ def _hash(cx, cy, cz, mask):
     h *= 374761393
     h ^= h >> 32
     return h & mask
+
+
+@scalar
+def row3(s):
+    """The offset of row s ≥ 0 of a C-contiguous (m, 3) array in its flat view, unsigned:
+    numba wraps a signed index around (adds the size where it is negative) at every access,
+    and computes a row's offset from the array's shape, known only at run time; an unsigned
+    3·s into the flat view is the address alone (the screening loops' hot path)."""
+    return np.uint64(s) * _U3
 
 
 @scalar

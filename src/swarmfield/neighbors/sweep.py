@@ -41,7 +41,7 @@ import numpy as np
 
 from swarmfield._jit import inline, stage
 from swarmfield._scratch import floats, ints, wide_vectors
-from swarmfield.neighbors.cells import _hash
+from swarmfield.neighbors.cells import U1, U2, _hash, row3
 
 CHUNK = 256  # robots per work item (hashed layout)
 BUFFER = 128  # candidates screened per batch
@@ -251,6 +251,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
     else:
         c0 = w * nx
         c1 = c0 + nx
+    spf = sp.reshape(sp.size)  # the positions' flat view (row3)
     for c in range(c0, c1):
         a0 = starts[c]
         a1 = starts[c + 1]
@@ -277,9 +278,10 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                     cls = pa.cls
                     if three:
                         for s in range(s0, s1):  # branch-free screening
-                            dx = xi - sp[s, 0]
-                            dy = yi - sp[s, 1]
-                            dz = zi - sp[s, 2]
+                            k = row3(s)
+                            dx = xi - spf[k]
+                            dy = yi - spf[k + U1]
+                            dz = zi - spf[k + U2]
                             r2 = dx * dx + dy * dy + dz * dz
                             pa_[n] = a
                             ps_[n] = s
@@ -287,8 +289,9 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                             n += r2 <= rc2
                     else:
                         for s in range(s0, s1):
-                            dx = xi - sp[s, 0]
-                            dy = yi - sp[s, 1]
+                            k = row3(s)
+                            dx = xi - spf[k]
+                            dy = yi - spf[k + U1]
                             r2 = dx * dx + dy * dy
                             pa_[n] = a
                             ps_[n] = s

@@ -27,7 +27,7 @@ import numpy as np
 
 from swarmfield._jit import driver, inline, stage
 from swarmfield._scratch import floats, ints, wide_vectors
-from swarmfield.neighbors.cells import MAX_COORD
+from swarmfield.neighbors.cells import MAX_COORD, U1, U2, row3
 from swarmfield.neighbors.sweep import BUFFER, PAIRS, flush, half_shell
 
 #: The type of a listed partner's slot (a swarm holds at most 10⁷ robots).
@@ -149,6 +149,7 @@ def _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e):
     """:func:`listing` for the robots a0 … a1 − 1 of one cell, whose half shell is (hi0, nr,
     r_lo, r_hi) (:func:`.sweep.half_shell`), from slot e on (the caller made room). Returns
     the next free slot."""
+    spf = sp.reshape(sp.size)  # the positions' flat view (row3)
     for a in range(a0, a1):
         start[a] = e
         r_lo[0] = a + 1
@@ -159,15 +160,17 @@ def _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e):
         for r in range(nr):
             if three:
                 for s in range(r_lo[r], r_hi[r]):  # branch-free screening
-                    dx = xi - sp[s, 0]
-                    dy = yi - sp[s, 1]
-                    dz = zi - sp[s, 2]
+                    k = row3(s)
+                    dx = xi - spf[k]
+                    dy = yi - spf[k + U1]
+                    dz = zi - spf[k + U2]
                     partner[e] = s
                     e += dx * dx + dy * dy + dz * dz <= rl2
             else:
                 for s in range(r_lo[r], r_hi[r]):
-                    dx = xi - sp[s, 0]
-                    dy = yi - sp[s, 1]
+                    k = row3(s)
+                    dx = xi - spf[k]
+                    dy = yi - spf[k + U1]
                     partner[e] = s
                     e += dx * dx + dy * dy <= rl2
     return e
@@ -238,6 +241,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
     P = table[0]
     cls = -1
     per = nx * ny if three else nx
+    spf = sp.reshape(sp.size)  # the positions' flat view (row3)
     for a in range(starts[w * per], starts[(w + 1) * per]):
         pa = table[stab[a]]
         xi = sp[a, 0]
@@ -257,9 +261,10 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
             if three:
                 for e in range(e0, f1):
                     s = partner[e]
-                    dx = xi - sp[s, 0]
-                    dy = yi - sp[s, 1]
-                    dz = zi - sp[s, 2]
+                    k = row3(s)
+                    dx = xi - spf[k]
+                    dy = yi - spf[k + U1]
+                    dz = zi - spf[k + U2]
                     r2 = dx * dx + dy * dy + dz * dz
                     pa_[n] = a
                     ps_[n] = s
@@ -268,8 +273,9 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
             else:
                 for e in range(e0, f1):
                     s = partner[e]
-                    dx = xi - sp[s, 0]
-                    dy = yi - sp[s, 1]
+                    k = row3(s)
+                    dx = xi - spf[k]
+                    dy = yi - spf[k + U1]
                     r2 = dx * dx + dy * dy
                     pa_[n] = a
                     ps_[n] = s
