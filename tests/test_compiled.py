@@ -485,17 +485,69 @@ def test_the_threaded_driver_uses_as_many_threads_as_asked(monkeypatch):
     model, s0 = setup("point-cw-radial-euclidean-heading")
     args, _ = compiled.kernel_args(model, s0, 2)
     asked = []
-    real = threaded._share
+    real_share, real_items = threaded._share, threaded._items
 
-    def spy(pool, helpers, fn, argsets):
+    def spy_share(pool, helpers, fn, argsets):
         asked.append(helpers)
-        return real(pool, helpers, fn, argsets)
+        return real_share(pool, helpers, fn, argsets)
 
-    monkeypatch.setattr(threaded, "_share", spy)
+    def spy_items(pool, helpers, fn, bounds, *rest):
+        asked.append(helpers)
+        return real_items(pool, helpers, fn, bounds, *rest)
+
+    monkeypatch.setattr(threaded, "_share", spy_share)
+    monkeypatch.setattr(threaded, "_items", spy_items)
     for workers in (1, 2, 3):
         asked.clear()
         threaded.run(args, workers)
         assert asked and set(asked) == {workers - 1}, (workers, asked)
+
+
+@pytest.mark.kernel
+def test_work_items_taken_in_turn_are_each_done_once_whoever_starts_late():
+    """``threaded._items``: the threads take a part's items in turn in compiled code (an
+    atomic counter); every item is done exactly once, on at most 1 + helpers threads, and
+    the call returns only when all are done, even where the pool thread starts late (it then
+    takes fewer, or none); an exception in a pool thread is raised by the call."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from swarmfield.compiled import parts
+
+    bounds = np.arange(0, 20_001, 100, dtype=np.int64)  # 200 items of 100 robots
+    m = int(bounds[-1])
+    model, s0 = setup("point-cw-radial-euclidean-heading")
+    args, _ = compiled.kernel_args(model, s0, 1)
+    x0, _, act, group, _, R, tb = args
+    rows = np.tile(x0[act[:1]], (m, 1))  # one robot's row, m times: every item the same work
+    X, ids, grp = parts.gather(rows, np.arange(m), np.zeros(m, dtype=np.int64))
+    ws = parts.new_workspace(m)
+    parts.build(X, ids, grp, tb, ws)
+    want = np.empty_like(X)
+    parts.rows(0, m, X, ws, R, 0, tb, want, np.empty(m), np.empty(m))
+    for helpers, late in ((0, 0.0), (1, 0.0), (1, 0.05), (3, 0.0)):
+        XN = np.full_like(X, np.nan)
+        out = np.full((bounds.size - 1, 3), np.nan)
+        with ThreadPoolExecutor(max_workers=max(helpers, 1)) as pool:
+            if late:  # the pool thread busy for a while: the calling thread does every item
+                pool.submit(threading.Event().wait, late)
+            threaded._items(pool, helpers, parts.rows_items, bounds, X, ws, R, 0, tb, XN,
+                            np.empty(m), np.empty(m), np.bool_(False), ws.sp, out)  # fmt: skip
+            # (checked before the pool is shut down, which waits for its threads)
+            assert XN.tobytes() == want.tobytes(), (helpers, late)
+            assert np.all(out[:, 0] == 0.0), (helpers, late)  # each item's count of bad rows
+    with ThreadPoolExecutor(max_workers=1) as pool:  # a pool thread that fails: raised here
+        with pytest.raises(ValueError, match="boom"):
+
+            def boom(bounds, ctl, *rest):
+                if threading.current_thread() is threading.main_thread():
+                    threading.Event().wait(0.05)  # leaves the first item to the pool thread
+                    ctl[1] += bounds.size - 2  # … and counts the others done
+                    return
+                ctl[0] += 1  # takes an item and fails in it: it is never counted done
+                raise ValueError("boom")
+
+            threaded._items(pool, 1, boom, bounds)
 
 
 @pytest.mark.kernel

@@ -724,7 +724,7 @@ def test_a_returned_ref_is_read_only_and_compiles_nothing_twice(monkeypatch):
     monkeypatch.setattr(compiled, "PARALLEL_MIN", SMALL)
     engine.advance(model, b, 2)
     engine.advance(model, a, 2)
-    for fn in (loop.kernel_listed, parts.list_start):
+    for fn in (loop.kernel_listed, parts.ref_rows):
         for sig in fn.signatures:
             assert not any("readonly" in str(t) for t in sig), (fn, sig)
 

@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parent
 #: Packages (and modules) whose source is compiled into the entry points.
 COMPILED_PACKAGES = (
     "fields", "vehicles", "neighbors", "sensing", "compiled", "_jit.py", "_math.py", "_scratch.py",
+    "_atomic.py",
 )  # fmt: skip
 
 #: ``NUMBA_DISABLE_JIT=1``: every function below is plain Python.

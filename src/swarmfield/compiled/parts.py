@@ -3,7 +3,7 @@ the GIL, run as a work item by :mod:`.threaded`.
 
 They are the pieces of :func:`.loop.kernel_serial` and :func:`.loop.kernel_listed` (the same
 compiled helpers, so the threaded step is bitwise the serial one): the start of a call
-(:func:`gather`, :func:`new_workspace`, :func:`new_list`, :func:`list_start`), a step's parts
+(:func:`gather`, :func:`new_workspace`, :func:`new_list`, :func:`ref_rows`), a step's parts
 without the neighbour list (:func:`build`, :func:`dense_part`, :func:`hashed_part`,
 :func:`rows`, :func:`commit`) and with it (:func:`list_load`, :func:`list_cells`,
 :func:`list_some`, :func:`list_join`, :func:`list_part`, :func:`rows_listed`,
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarmfield._atomic import fetch_add, load
 from swarmfield._jit import driver
 from swarmfield.compiled import lanes
 from swarmfield.compiled.loop import (
@@ -23,8 +24,8 @@ from swarmfield.compiled.loop import (
     _commit_listed,
     _gather,
     _list_build,
-    _list_start,
     _ref_out,
+    _ref_rows,
     _scatter,
 )
 from swarmfield.fields import avoidance as av
@@ -91,6 +92,72 @@ def rows_listed(lo, hi, X, ws, R, k, tb, XN, near, clear, built):
                            np.bool_(True), built)  # fmt: skip
 
 
+# -- work items taken in turn (:func:`.threaded._items`): each thread that runs one of these
+# takes the next item of ``bounds`` (counter ctl[0]) until none is left, and counts each one
+# done (ctl[1]); item i spans bounds[i] … bounds[i + 1] − 1 (layers' t, chunks or robots).
+
+
+@driver
+def dense_items(bounds, ctl, phase, nx, ny, nz, tb, ws):
+    """:func:`dense_part` of each item taken in turn."""
+    i = fetch_add(ctl, 0, 1)
+    while i < bounds.size - 1:
+        sweep.dense_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase,
+                           bounds[i], bounds[i + 1], tb.dim == 3, nx, ny, nz, tb.rc * tb.rc,
+                           ws)  # fmt: skip
+        fetch_add(ctl, 1, 1)
+        i = fetch_add(ctl, 0, 1)
+
+
+@driver
+def hashed_items(bounds, ctl, mask, tb, ws):
+    """:func:`hashed_part` of each item taken in turn."""
+    i = fetch_add(ctl, 0, 1)
+    while i < bounds.size - 1:
+        sweep.hashed_chunks(av.avoidance_pair_eq11, tb.avoid, bounds[i], bounds[i + 1],
+                            tb.dim == 3, mask, tb.rc * tb.rc, ws)  # fmt: skip
+        fetch_add(ctl, 1, 1)
+        i = fetch_add(ctl, 0, 1)
+
+
+@driver
+def list_items(bounds, ctl, phase, nx, ny, tb, ws, start, partner):
+    """:func:`list_part` of each item taken in turn."""
+    i = fetch_add(ctl, 0, 1)
+    while i < bounds.size - 1:
+        verlet.list_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase,
+                           bounds[i], bounds[i + 1], tb.dim == 3, nx, ny, tb.rc * tb.rc, ws,
+                           start, partner)  # fmt: skip
+        fetch_add(ctl, 1, 1)
+        i = fetch_add(ctl, 0, 1)
+
+
+@driver
+def rows_items(bounds, ctl, X, ws, R, k, tb, XN, near, clear, pre, built, out):
+    """:func:`rows` (``pre`` False) or :func:`rows_listed` (True) of each item taken in turn,
+    item i's (bad, inside, worst) into out[i]."""
+    ref = reference_at(R, k)
+    i = fetch_add(ctl, 0, 1)
+    while i < bounds.size - 1:
+        bad, inside, worst = lanes.rows_part(bounds[i], bounds[i + 1], X, ws, ref, tb, XN, near,
+                                             clear, pre, built)  # fmt: skip
+        out[i, 0] = bad
+        out[i, 1] = 1.0 if inside else 0.0
+        out[i, 2] = worst
+        fetch_add(ctl, 1, 1)
+        i = fetch_add(ctl, 0, 1)
+
+
+@driver
+def items_done(ctl, k, spins):
+    """Whether the k items are all done (ctl[1]), waiting for them up to ``spins`` reads of
+    the count (the caller looks at its pool threads between waits)."""
+    for _ in range(spins):
+        if load(ctl, 1) >= k:
+            return True
+    return load(ctl, 1) >= k
+
+
 @driver
 def commit(ws, ids, grp):
     """Threaded driver, end of a step: the canonical order becomes the internal one."""
@@ -104,9 +171,11 @@ def new_list(m):
 
 
 @driver
-def list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref):
-    """Threaded driver, start with the neighbour list (:func:`_list_start`)."""
-    return _list_start(ref0, act, ids, grp, tb, rl, ws, start, partner, ref)
+def ref_rows(ref0, act, rl):
+    """Threaded driver, start with the neighbour list: the build positions of the live rows
+    and whether the list is rebuilt from them (:func:`_ref_rows`); the threaded driver then
+    builds it as a step does, on threads (the list :func:`.loop._list_start` builds)."""
+    return _ref_rows(ref0, act, rl)
 
 
 @driver
@@ -175,6 +244,10 @@ __all__ = [
     "build",
     "commit",
     "commit_listed",
+    "dense_items",
+    "hashed_items",
+    "items_done",
+    "list_items",
     "dense_part",
     "gather",
     "hashed_part",
@@ -184,11 +257,12 @@ __all__ = [
     "list_part",
     "list_rebuild",
     "list_some",
-    "list_start",
     "new_list",
     "new_workspace",
     "ref_out",
+    "ref_rows",
     "rows",
+    "rows_items",
     "rows_listed",
     "scatter",
 ]

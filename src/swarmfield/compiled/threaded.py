@@ -2,8 +2,10 @@
 
 For a large swarm one step costs milliseconds, so a Python loop over the steps costs nothing
 measurable; within a step the compiled parts (:mod:`.parts`) release the GIL and run on
-``workers`` threads: the calling thread and ``workers − 1`` pool threads, each taking the
-next work item of a part when it finishes one (:func:`_share`):
+``workers`` threads: the calling thread and ``workers − 1`` pool threads. The parts of every
+step are cut into up to :data:`ITEMS_MAX` work items that the threads take in turn in
+compiled code (:func:`_items`: an atomic counter, no GIL between items); the rarer parts of a
+build are handed out by Python (:func:`_share`):
 
 1. :func:`parts.build` (one work item, on the calling thread): the cell list and the
    canonical order;
@@ -16,7 +18,8 @@ holds (the last step's part 3, :func:`parts.rows_listed`, has put the positions 
 list's slots; on a call's first step :func:`parts.list_load` does, robots split into work
 items), else a build: :func:`parts.list_cells` (one work item), then :func:`_listing` (the
 layers listed in parts, the parts joined); part 2 sweeps the list's layers as the cells'
-(:func:`parts.list_part`); part 3 is :func:`parts.rows_listed`.
+(:func:`parts.list_part`); part 3 is :func:`parts.rows_listed`. A call that resumes a list
+(the state's build positions, :func:`parts.ref_rows`) builds it from them the same way.
 
 Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
 positions and rows alone (with the list: by the positions at its build), so the result is
@@ -35,8 +38,15 @@ import numpy as np
 from swarmfield.compiled import loop, parts
 from swarmfield.neighbors import sweep, verlet
 
-#: Work items per worker thread and part of a step (several, for load balance).
+#: Work items per worker thread of a build's parts (:func:`_share`; several, for balance).
 ITEMS_PER_WORKER = 2
+#: Work items of a step's part at most (:func:`_items`), and robots an item holds at least:
+#: items of tens of µs, so that a thread started late or stalled by its host (a virtual
+#: machine's) leaves the others little to wait for at the end of the part.
+ITEMS_MAX = 64
+ITEM_ROBOTS = 1024
+#: Reads of the done count between looks at the pool threads, waiting for a part's last items.
+SPINS = 1 << 16
 
 
 def _splits(total: int, parts: int) -> list[tuple[int, int]]:
@@ -113,6 +123,32 @@ def _share(pool: ThreadPoolExecutor, helpers: int, fn, argsets: list[tuple]) -> 
     return results
 
 
+def _items(pool: ThreadPoolExecutor, helpers: int, fn, bounds: np.ndarray, *args) -> None:
+    """``fn(bounds, ctl, *args)`` (a part of :mod:`.parts` taken in items: ``parts.*_items``)
+    on the calling thread and up to ``helpers`` pool threads, until every item of ``bounds`` is
+    done. The threads take the items in turn in compiled code (an atomic counter in ``ctl``),
+    so an item costs no trip through the GIL, and a pool thread that starts late takes fewer
+    (or none: its call then finds them all taken). The calling thread waits for the last one
+    spinning on the done count, looking at its pool threads in between (an exception raised
+    in one is raised here)."""
+    k = bounds.size - 1
+    ctl = np.zeros(2, dtype=np.int64)
+    jobs = [pool.submit(fn, bounds, ctl, *args) for _ in range(min(helpers, k - 1))]
+    fn(bounds, ctl, *args)
+    while not parts.items_done(ctl, k, SPINS):
+        for j in jobs:
+            if j.done():
+                j.result()
+
+
+def _edges(ranges: list[tuple[int, int]]) -> np.ndarray:
+    """Contiguous (start, end) ranges as one bounds array (int64) for :func:`_items` (no
+    ranges: no items)."""
+    if not ranges:
+        return np.zeros(1, dtype=np.int64)
+    return np.array([ranges[0][0], *(b for _, b in ranges)], dtype=np.int64)
+
+
 def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     """:func:`loop.kernel_serial` (same arguments, same result) on ``workers`` threads; with
     ``listing`` = the last arguments of :func:`loop.kernel_listed` (ref0, skin, ws, start,
@@ -130,13 +166,14 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
         rl = tb.rc + skin
         room = verlet.FIRST_ROOM * (m // items + 1) + sweep.BUFFER
         mem = [np.empty(room, dtype=verlet.PARTNER) for _ in range(items)]  # the parts of a build
-        if not listed:
-            listed, nx, ny, nz, partner = parts.list_start(ref0, act, ids, grp, tb, rl, ws, start,
-                                                          partner, lref)  # fmt: skip
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
     robot_items = _splits(m, items)
-    chunk_items = _splits(int(sweep.chunk_tasks(m)), items)
+    many = min(ITEMS_MAX, max(workers, m // ITEM_ROBOTS))  # a step's parts: items taken in turn
+    robot_bounds = _edges(_splits(m, many))
+    chunk_bounds = _edges(_splits(int(sweep.chunk_tasks(m)), many))
+    layer_bounds: list = []  # the sweep's items of each phase, for the cells of the last build
+    per_item = np.empty((robot_bounds.size - 1, 3))  # (bad, inside, worst) of each rows item
     done = 0
     status = loop.STATUS_OK
     three = tb.dim == 3
@@ -145,6 +182,13 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
 
     helpers = max(workers - 1, 0)  # pool threads besides the calling one
     with ThreadPoolExecutor(max_workers=max(helpers, 1), thread_name_prefix="swarmfield") as pool:
+        if listing is not None and not listed:  # the list from the state's build positions
+            P0, listed = parts.ref_rows(ref0, act, rl)  # (loop._list_start, its parts on threads)
+            if listed:
+                _, _, nx, ny, nz, _, listed = parts.list_cells(P0, ids, grp, tb, rl, ws)
+                if listed:
+                    partner = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
+                                       partner, lref)  # fmt: skip
         for s in range(n):
             k = s if ref.shape[0] > 1 else 0
             if listing is None:  # one work item each
@@ -169,33 +213,29 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                 break
             if tb.avoid_on and m >= 2:
                 if dense:
-                    layers = nz if three else ny
-                    per_layer = nx * ny if three else nx
+                    if listing is None or not keep or not layer_bounds:  # new cells
+                        layers = nz if three else ny
+                        per_layer = nx * ny if three else nx
+                        layer_bounds = [
+                            _edges(_layer_splits(ws.starts, per_layer, layers, phase, many))
+                            for phase in (0, 1)
+                        ]  # fmt: skip
                     for phase in (0, 1):
-                        ranges = _layer_splits(ws.starts, per_layer, layers, phase, items)
                         if listed:
-                            jobs = [(phase, t0, t1, nx, ny, tb, ws, start, partner)
-                                    for t0, t1 in ranges]  # fmt: skip
-                            _share(pool, helpers, parts.list_part, jobs)
+                            _items(pool, helpers, parts.list_items, layer_bounds[phase], phase,
+                                   nx, ny, tb, ws, start, partner)  # fmt: skip
                         else:
-                            jobs = [(phase, t0, t1, nx, ny, nz, tb, ws) for t0, t1 in ranges]
-                            _share(pool, helpers, parts.dense_part, jobs)
+                            _items(pool, helpers, parts.dense_items, layer_bounds[phase], phase,
+                                   nx, ny, nz, tb, ws)  # fmt: skip
                 else:
-                    _share(pool, helpers, parts.hashed_part,
-                           [(c0, c1, mask, tb, ws) for c0, c1 in chunk_items])  # fmt: skip
-            if listed:  # (never without the list) and the next step's slots
-                got = _share(pool, helpers, parts.rows_listed,
-                             [(lo, hi, X, ws, ref, k, tb, XN, near, clear, lref)
-                              for lo, hi in robot_items])  # fmt: skip
-                bad = sum(g[0] for g in got)
-                inside, worst = all(g[1] for g in got), max(g[2] for g in got)
-                loaded = True
-            else:
-                bad = sum(
-                    _share(pool, helpers, parts.rows,
-                           [(lo, hi, X, ws, ref, k, tb, XN, near, clear) for lo, hi in robot_items])
-                )  # fmt: skip
-                loaded = False
+                    _items(pool, helpers, parts.hashed_items, chunk_bounds, mask, tb, ws)
+            _items(pool, helpers, parts.rows_items, robot_bounds, X, ws, ref, k, tb, XN, near,
+                   clear, np.bool_(listed), lref if listed else ws.sp, per_item)  # fmt: skip
+            bad = int(per_item[:, 0].sum())
+            if listed:  # (never without the list) the next step's slots are loaded
+                inside = bool(per_item[:, 1].all())
+                worst = float(per_item[:, 2].max())
+            loaded = listed
             X, XN = XN, X
             if listing is None:
                 parts.commit(ws, ids, grp)
