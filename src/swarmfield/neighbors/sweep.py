@@ -196,15 +196,33 @@ def flush(term, lane, table, P, n, pa_, ps_, pr2, sp, sid, stab, acc, carry, fin
 
 
 @inline
-def half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi):
-    """The half shell of dense cell c, as ranges of sorted robots: range 0 is the rest of the
-    own cell and the cell to the right (contiguous in the sort), ending at the returned
-    ``hi0`` (its start is the robot's own successor, the caller's to set in r_lo[0]); ranges
-    1 … nr − 1 (r_lo, r_hi) the three cells of the next row and, in 3D, the nine of the next
-    plane. Returns (hi0, nr)."""
-    cx = c % nx
-    cy = (c // nx) % ny
-    cz = c // (nx * ny)
+def cell_xyz(c, nx, ny):
+    """The coordinates (cx, cy, cz) of dense cell c (x fastest): two integer divisions, tens
+    of cycles each, so the loops over cells take them once and step on (:func:`next_cell`)."""
+    t = c // nx
+    return c - t * nx, t % ny, t // ny
+
+
+@inline
+def next_cell(cx, cy, cz, nx, ny):
+    """The coordinates of the dense cell after (cx, cy, cz)."""
+    cx += 1
+    if cx == nx:
+        cx = 0
+        cy += 1
+        if cy == ny:
+            cy = 0
+            cz += 1
+    return cx, cy, cz
+
+
+@inline
+def half_shell(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi):
+    """The half shell of dense cell c at (cx, cy, cz) (:func:`cell_xyz`), as ranges of sorted
+    robots: range 0 is the rest of the own cell and the cell to the right (contiguous in the
+    sort), ending at the returned ``hi0`` (its start is the robot's own successor, the
+    caller's to set in r_lo[0]); ranges 1 … nr − 1 (r_lo, r_hi) the three cells of the next
+    row and, in 3D, the nine of the next plane. Returns (hi0, nr)."""
     hi0 = starts[c + 2] if cx + 1 < nx else starts[c + 1]
     xa = max(cx - 1, 0)
     xb = min(cx + 1, nx - 1) + 1
@@ -252,12 +270,15 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
         c0 = w * nx
         c1 = c0 + nx
     spf = sp.reshape(sp.size)  # the positions' flat view (row3)
+    cx, cy, cz = cell_xyz(c0, nx, ny)
     for c in range(c0, c1):
+        if c > c0:
+            cx, cy, cz = next_cell(cx, cy, cz, nx, ny)
         a0 = starts[c]
         a1 = starts[c + 1]
         if a0 == a1:
             continue
-        hi0, nr = half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi)
+        hi0, nr = half_shell(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi)
         for a in range(a0, a1):
             pa = table[stab[a]]
             r_lo[0] = a + 1

@@ -28,7 +28,7 @@ import numpy as np
 from swarmfield._jit import driver, inline, stage
 from swarmfield._scratch import floats, ints, wide_vectors
 from swarmfield.neighbors.cells import MAX_COORD, U1, U2, row3
-from swarmfield.neighbors.sweep import BUFFER, PAIRS, flush, half_shell
+from swarmfield.neighbors.sweep import BUFFER, PAIRS, cell_xyz, flush, half_shell, next_cell
 
 #: The type of a listed partner's slot (a swarm holds at most 10⁷ robots).
 PARTNER = np.int32
@@ -87,11 +87,15 @@ def fits(three, nx, ny, nz, ws):
     r_lo = ints(6)
     r_hi = ints(6)
     total = 0.0
+    cx = cy = cz = 0
     for c in range(nx * ny * nz):
+        if c > 0:
+            cx, cy, cz = next_cell(cx, cy, cz, nx, ny)
         a0 = starts[c]
         a1 = starts[c + 1]
         if a0 < a1:
-            total += (a1 - a0) * _candidates(c, three, nx, ny, nz, starts, r_lo, r_hi)[2]
+            most = _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi)[2]
+            total += (a1 - a0) * most
     return total <= CANDIDATES_MAX * float(starts[nx * ny * nz])
 
 
@@ -111,11 +115,12 @@ def listing_join(part, e, off, a0, a1, start, partner, ws, ref):
 
 
 @inline
-def _candidates(c, three, nx, ny, nz, starts, r_lo, r_hi):
-    """The half shell of nonempty dense cell c (:func:`.sweep.half_shell`: hi0, nr, and the
+def _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi):
+    """The half shell of nonempty dense cell c at (cx, cy, cz) (:func:`.sweep.half_shell`:
+    hi0, nr, and the
     ranges in r_lo, r_hi) and the candidates of its first robot (the most pairs any robot of
     the cell can list): (hi0, nr, most)."""
-    hi0, nr = half_shell(c, three, nx, ny, nz, starts, r_lo, r_hi)
+    hi0, nr = half_shell(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi)
     most = hi0 - starts[c]
     for r in range(1, nr):
         most += r_hi[r] - r_lo[r]
@@ -129,12 +134,15 @@ def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
     sp, starts = ws.sp, ws.starts
     r_lo = ints(6)
     r_hi = ints(6)
+    cx, cy, cz = cell_xyz(c0, nx, ny)
     for c in range(c0, c1):
+        if c > c0:
+            cx, cy, cz = next_cell(cx, cy, cz, nx, ny)
         a0 = starts[c]
         a1 = starts[c + 1]
         if a0 == a1:
             continue
-        hi0, nr, most = _candidates(c, three, nx, ny, nz, starts, r_lo, r_hi)
+        hi0, nr, most = _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi)
         most *= a1 - a0  # the most pairs this cell's robots can list
         if e + most > partner.size:
             more = np.empty(max(2 * partner.size, e + most), dtype=PARTNER)
