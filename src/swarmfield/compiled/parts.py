@@ -3,12 +3,14 @@ the GIL, run as a work item by :mod:`.threaded`.
 
 They are the pieces of :func:`.loop.kernel_serial` and :func:`.loop.kernel_listed` (the same
 compiled helpers, so the threaded step is bitwise the serial one): the start of a call
-(:func:`gather`, :func:`new_workspace`, :func:`new_list`, :func:`ref_rows`), a step's parts
-without the neighbour list (:func:`build`, :func:`dense_part`, :func:`hashed_part`,
-:func:`rows`, :func:`commit`) and with it (:func:`list_load`, :func:`list_cells`,
-:func:`list_some`, :func:`list_join`, :func:`list_part`, :func:`rows_listed`,
-:func:`commit_listed`), and the end (:func:`ref_out`, :func:`scatter`). :func:`list_rebuild`
-builds the list on one thread, as the serial kernel does, for the benchmarks and tests.
+(:func:`gather`, :func:`new_workspace`, :func:`new_list`, :func:`ref_rows`); a step's parts
+taken as work items in turn (:func:`dense_items`, :func:`hashed_items`, :func:`list_items`,
+:func:`rows_items`, waited for with :func:`items_done`); the cell list (:func:`build`) or the
+neighbour list's start and build (:func:`list_load`, :func:`list_cells`, :func:`list_some`,
+:func:`list_join`); the step's end (:func:`commit`, :func:`commit_listed`); and the call's
+(:func:`ref_out`, :func:`scatter`). :func:`rows`, :func:`list_part` and :func:`list_rebuild`
+(one range, or the list's build on one thread, as the serial kernel builds it) are for the
+benchmarks and tests that time or check the parts.
 """
 
 from __future__ import annotations
@@ -55,22 +57,8 @@ def build(X, ids, grp, tb, ws):
 
 
 @driver
-def dense_part(phase, t0, t1, nx, ny, nz, tb, ws):
-    """Threaded driver, part 2 (dense layout): layers 2t + phase, t0 ≤ t < t1."""
-    sweep.dense_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
-                       tb.dim == 3, nx, ny, nz, tb.rc * tb.rc, ws)  # fmt: skip
-
-
-@driver
-def hashed_part(c0, c1, mask, tb, ws):
-    """Threaded driver, part 2 (hashed layout): chunks c0 ≤ c < c1."""
-    sweep.hashed_chunks(av.avoidance_pair_eq11, tb.avoid, c0, c1, tb.dim == 3, mask,
-                        tb.rc * tb.rc, ws)  # fmt: skip
-
-
-@driver
 def rows(lo, hi, X, ws, R, k, tb, XN, near, clear):
-    """Threaded driver, part 3: command and vehicle step of the live robots lo … hi − 1 in
+    """The per-robot pass: command and vehicle step of the live robots lo … hi − 1 in
     canonical order, under the reference of step k (:func:`.lanes.rows_part`).
 
     Robot u reads its state X[order[u]] (internal order), its group ``ws.stab[u]`` and its
@@ -84,22 +72,8 @@ def rows(lo, hi, X, ws, R, k, tb, XN, near, clear):
 
 
 @driver
-def rows_listed(lo, hi, X, ws, R, k, tb, XN, near, clear, built):
-    """Threaded driver, part 3 with the neighbour list: :func:`rows`, each new position also
-    loaded into its slot for the next step (the list's build positions ``built``). Returns
-    (bad, inside, worst) (:func:`.lanes.batch`)."""
-    return lanes.rows_part(lo, hi, X, ws, reference_at(R, k), tb, XN, near, clear,
-                           np.bool_(True), built)  # fmt: skip
-
-
-# -- work items taken in turn (:func:`.threaded._items`): each thread that runs one of these
-# takes the next item of ``bounds`` (counter ctl[0]) until none is left, and counts each one
-# done (ctl[1]); item i spans bounds[i] … bounds[i + 1] − 1 (layers' t, chunks or robots).
-
-
-@driver
 def dense_items(bounds, ctl, phase, nx, ny, nz, tb, ws):
-    """:func:`dense_part` of each item taken in turn."""
+    """The sweep's layers 2t + phase of the dense layout for t of each item taken in turn."""
     i = fetch_add(ctl, 0, 1)
     while i < bounds.size - 1:
         sweep.dense_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase,
@@ -111,7 +85,7 @@ def dense_items(bounds, ctl, phase, nx, ny, nz, tb, ws):
 
 @driver
 def hashed_items(bounds, ctl, mask, tb, ws):
-    """:func:`hashed_part` of each item taken in turn."""
+    """The sweep's chunks of the hashed layout of each item taken in turn."""
     i = fetch_add(ctl, 0, 1)
     while i < bounds.size - 1:
         sweep.hashed_chunks(av.avoidance_pair_eq11, tb.avoid, bounds[i], bounds[i + 1],
@@ -122,7 +96,7 @@ def hashed_items(bounds, ctl, mask, tb, ws):
 
 @driver
 def list_items(bounds, ctl, phase, nx, ny, tb, ws, start, partner):
-    """:func:`list_part` of each item taken in turn."""
+    """:func:`list_part` of the layers of each item taken in turn."""
     i = fetch_add(ctl, 0, 1)
     while i < bounds.size - 1:
         verlet.list_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase,
@@ -134,8 +108,9 @@ def list_items(bounds, ctl, phase, nx, ny, tb, ws, start, partner):
 
 @driver
 def rows_items(bounds, ctl, X, ws, R, k, tb, XN, near, clear, pre, built, out):
-    """:func:`rows` (``pre`` False) or :func:`rows_listed` (True) of each item taken in turn,
-    item i's (bad, inside, worst) into out[i]."""
+    """:func:`rows` of each item taken in turn, item i's (bad, inside, worst) into out[i];
+    with ``pre`` (a step with the neighbour list) each new position also loaded into its slot
+    for the next step (``built``: the list's build positions; :func:`.lanes.batch`)."""
     ref = reference_at(R, k)
     i = fetch_add(ctl, 0, 1)
     while i < bounds.size - 1:
@@ -217,7 +192,7 @@ def list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref):
 
 @driver
 def list_part(phase, t0, t1, nx, ny, tb, ws, start, partner):
-    """Threaded driver, part 2 with the neighbour list: layers 2t + phase, t0 ≤ t < t1."""
+    """The sweep with the neighbour list: its layers 2t + phase, t0 ≤ t < t1."""
     verlet.list_layers(av.avoidance_pair_eq11, av.avoidance_lane_eq11, tb.avoid, phase, t0, t1,
                        tb.dim == 3, nx, ny, tb.rc * tb.rc, ws, start, partner)  # fmt: skip
 
@@ -248,9 +223,7 @@ __all__ = [
     "hashed_items",
     "items_done",
     "list_items",
-    "dense_part",
     "gather",
-    "hashed_part",
     "list_cells",
     "list_join",
     "list_load",
@@ -263,6 +236,5 @@ __all__ = [
     "ref_rows",
     "rows",
     "rows_items",
-    "rows_listed",
     "scatter",
 ]

@@ -10,16 +10,17 @@ build are handed out by Python (:func:`_share`):
 1. :func:`parts.build` (one work item, on the calling thread): the cell list and the
    canonical order;
 2. the neighbour sweep: dense layout, the even cell layers split into work items of nearly
-   equal numbers of robots, then the odd ones; hashed layout, chunks of robots;
-3. :func:`parts.rows`: the command and vehicle step, robots split into work items.
+   equal numbers of robots, then the odd ones (:func:`parts.dense_items`); hashed layout,
+   chunks of robots (:func:`parts.hashed_items`);
+3. :func:`parts.rows_items`: the command and vehicle step, robots split into work items.
 
 With the neighbour list (:func:`loop.kernel_listed`), part 1 is nothing while the list
-holds (the last step's part 3, :func:`parts.rows_listed`, has put the positions into the
-list's slots; on a call's first step :func:`parts.list_load` does, robots split into work
-items), else a build: :func:`parts.list_cells` (one work item), then :func:`_listing` (the
-layers listed in parts, the parts joined); part 2 sweeps the list's layers as the cells'
-(:func:`parts.list_part`); part 3 is :func:`parts.rows_listed`. A call that resumes a list
-(the state's build positions, :func:`parts.ref_rows`) builds it from them the same way.
+holds (the last step's part 3 has put the positions into the list's slots; on a call's
+first step :func:`parts.list_load` does, robots split into work items), else a build:
+:func:`parts.list_cells` (one work item), then :func:`_listing` (the layers listed in
+parts, the parts joined); part 2 sweeps the list's layers as the cells'
+(:func:`parts.list_items`). A call that resumes a list (the state's build positions,
+:func:`parts.ref_rows`) builds it from them the same way.
 
 Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
 positions and rows alone (with the list: by the positions at its build), so the result is

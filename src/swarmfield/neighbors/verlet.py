@@ -117,9 +117,8 @@ def listing_join(part, e, off, a0, a1, start, partner, ws, ref):
 @inline
 def _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi):
     """The half shell of nonempty dense cell c at (cx, cy, cz) (:func:`.sweep.half_shell`:
-    hi0, nr, and the
-    ranges in r_lo, r_hi) and the candidates of its first robot (the most pairs any robot of
-    the cell can list): (hi0, nr, most)."""
+    hi0, nr, and the ranges in r_lo, r_hi) and the candidates of its first robot (the most
+    pairs any robot of the cell can list): (hi0, nr, most)."""
     hi0, nr = half_shell(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi)
     most = hi0 - starts[c]
     for r in range(1, nr):
