@@ -187,6 +187,7 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
             P0, listed = parts.ref_rows(ref0, act, rl)  # (loop._list_start, its parts on threads)
             if listed:
                 _, _, nx, ny, nz, _, listed = parts.list_cells(P0, ids, grp, tb, rl, ws)
+                del P0  # (the cells hold the positions now: 24 MB less at 10⁶ robots)
                 if listed:
                     partner = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
                                        partner, lref)  # fmt: skip
