@@ -39,7 +39,8 @@ from swarmfield.engine import Model, SwarmState
 from swarmfield.reference import PathReference
 from swarmfield.scenario.build import build_model, placement, rows_for, with_sensing
 from swarmfield.scenario.errors import EventError, format_error
-from swarmfield.scenario.schema import Addition, Event, Scenario, flatten_updates
+from swarmfield.scenario.keys import flatten_updates
+from swarmfield.scenario.schema import Addition, Event, Scenario
 from swarmfield.scenario.timeline import base_params, event_step, updated_params
 
 __all__ = [

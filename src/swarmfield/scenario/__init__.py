@@ -1,4 +1,5 @@
-"""Scenario files: the schema (:mod:`.schema`), one-line errors (:mod:`.errors`), validation
+"""Scenario files: the schema (:mod:`.schema`), dotted key paths into it for ``set`` events and
+sweeps (:mod:`.keys`), one-line errors (:mod:`.errors`), validation
 (:mod:`.validate`), the parameters over the events (:mod:`.timeline`), feasibility warnings
 (:mod:`.feasibility`), loading TOML/YAML/presets/overrides (:mod:`.load`) and building the
 engine (:mod:`.build`)."""

@@ -13,13 +13,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from swarmfield.scenario.errors import EventError, ScenarioError
-from swarmfield.scenario.schema import (
-    Event,
-    Scenario,
-    apply_updates,
-    flatten_updates,
-    set_problem,
-)
+from swarmfield.scenario.keys import apply_updates, flatten_updates
+from swarmfield.scenario.schema import Event, Scenario, set_problem
 from swarmfield.scenario.validate import validate
 
 __all__ = ["base_params", "event_step", "timeline", "updated_params"]

@@ -17,7 +17,8 @@ from typing import Any
 from pydantic import ValidationError
 
 from swarmfield.scenario.errors import ScenarioError, format_error, show
-from swarmfield.scenario.schema import Scenario, apply_updates
+from swarmfield.scenario.keys import apply_updates
+from swarmfield.scenario.schema import Scenario
 
 __all__ = ["check_runnable", "check_set_events", "validate"]
 

@@ -25,9 +25,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from swarmfield.scenario.errors import format_error, show
+from swarmfield.scenario.keys import assign_paths as assign
+from swarmfield.scenario.keys import flatten_updates, key_walk
 from swarmfield.scenario.load import ScenarioError, load_scenario, preset_path, read_file
-from swarmfield.scenario.schema import Scenario, flatten_updates, key_walk
-from swarmfield.scenario.schema import assign_paths as assign
+from swarmfield.scenario.schema import Scenario
 from swarmfield.sweep.seeds import run_seeds
 
 Scalar = bool | int | float | str
@@ -340,7 +341,7 @@ def key_problem(key: str) -> str | None:
         return "not a dotted key path such as avoidance.distance"
     if key in RESERVED:
         return "the run seed comes from `seeds` and `seed`; do not vary it"
-    depth, problem, model = key_walk(parts)
+    depth, problem, model = key_walk(Scenario, parts)
     where = ".".join(parts[:depth]) or "the scenario"
     if problem == "value":
         return f"unknown scenario key: {where} is a value, not a table"
