@@ -62,12 +62,12 @@ Shape = Literal["ring", "shell"]
 RADIUS_ELLIPTICAL, RADIUS_EUCLIDEAN = 0, 1
 SHAPE_RING, SHAPE_SHELL = 0, 1
 INNER_S_IN, INNER_S_ATTRACT = 0, 1
-#: A formation record's ``form``, its code path: FORM_MAIN for the common shape (a ring in
-#: the horizontal plane, 2D or untilted 3D without the plane term, d of unit length, the
-#: limiting functions on with S_in inside, circulating, the corrected d⊥ and N⊥), FORM_OTHER
-#: for any other. :func:`formation_eq6` takes the path as an argument: FORM_MAIN, a constant
-#: of the fused step's loop over robots, leaves the other paths no code at all (read from
-#: the record, LLVM computes every path and selects one); FORM_ANY reads the record.
+#: A formation record's ``form``, its code path: FORM_MAIN for the common shape (a 2D ring,
+#: Table I's: d of unit length, the limiting functions on with S_in inside, circulating, the
+#: corrected d⊥ and N⊥), FORM_OTHER for any other (3D rings have the plane term).
+#: :func:`formation_eq6` takes the path as an argument: FORM_MAIN, a constant of the fused
+#: step's loop over robots, leaves the other paths no code at all (read from the record, LLVM
+#: computes every path and selects one); FORM_ANY reads the record.
 FORM_MAIN, FORM_OTHER, FORM_ANY = 0, 1, -1
 
 #: Table I, "Circling Center Point": α = β = 3.0910 (= ln 22) 1/ft², d_c = 10 ft, α_A = 0.2,
