@@ -4,9 +4,9 @@ tables of events and the axes of sweeps, generic over the schema's root table.
 A ``set`` table may nest (``{"formation": {"d_c": 15}}``) or use dotted keys
 (``{"formation.d_c": 15}``): :func:`flatten_updates` makes them one form. :func:`key_walk`
 follows a path through the pydantic tables of the schema (:mod:`.schema` passes its
-:class:`~swarmfield.scenario.schema.Scenario`), :func:`key_problem` says why a path names no
-key, with the nearest key as a hint, and :func:`assign_paths` writes values at paths of a
-scenario dict.
+:class:`~swarmfield.scenario.schema.Scenario`), :func:`nearest_key` finds the key a
+mistyped part most likely meant, :func:`set_key_problem` says why a path cannot be set, and
+:func:`assign_paths` writes values at paths of a scenario dict.
 """
 
 from __future__ import annotations
@@ -61,7 +61,14 @@ def key_walk(
     return len(parts), None, model
 
 
-def key_problem(root: type[BaseModel], settable: tuple[str, ...], key: str) -> str | None:
+def nearest_key(parts: list[str], depth: int, model: type[BaseModel]) -> str | None:
+    """The key path ``parts`` with its part ``depth``, which ``model`` (the table there) has
+    no key for, replaced by the nearest of its keys (difflib), or None when none is near."""
+    close = difflib.get_close_matches(parts[depth], list(model.model_fields), n=1, cutoff=0.6)
+    return ".".join([*parts[:depth], close[0]]) if close else None
+
+
+def set_key_problem(root: type[BaseModel], settable: tuple[str, ...], key: str) -> str | None:
     """Why ``key`` (a dotted path such as ``formation.d_c``) cannot be set in a scenario of
     table ``root`` whose top-level tables ``settable`` may change, or None."""
     parts = key.split(".")
@@ -76,12 +83,10 @@ def key_problem(root: type[BaseModel], settable: tuple[str, ...], key: str) -> s
     if problem == "value":
         return f"unknown key {key!r}: {where} is a value, not a table"
     if problem == "unknown":
-        fields = model.model_fields
-        close = difflib.get_close_matches(parts[depth], list(fields), n=1, cutoff=0.6)
-        if close:
-            hint = ".".join([*parts[:depth], close[0]])
+        hint = nearest_key(parts, depth, model)
+        if hint is not None:
             return f"unknown key {key!r}; did you mean {hint!r}?"
-        return f"unknown key {key!r}; {where} has: {', '.join(fields)}"
+        return f"unknown key {key!r}; {where} has: {', '.join(model.model_fields)}"
     return None
 
 
@@ -109,7 +114,8 @@ __all__ = [
     "apply_updates",
     "assign_paths",
     "flatten_updates",
-    "key_problem",
     "key_walk",
+    "nearest_key",
+    "set_key_problem",
     "table_model",
 ]

@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
 
-from swarmfield.scenario.keys import flatten_updates, key_problem
+from swarmfield.scenario.keys import flatten_updates, set_key_problem
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -415,9 +415,9 @@ class Event(_Table):
 
 def set_problem(updates: Any) -> str | None:
     """Why one of the keys of a ``set`` table cannot be set (the first), or None
-    (:func:`.keys.key_problem` with this schema's :class:`Scenario` and :data:`SETTABLE`)."""
+    (:func:`.keys.set_key_problem` with this schema's :class:`Scenario` and :data:`SETTABLE`)."""
     for key in flatten_updates(updates):
-        problem = key_problem(Scenario, SETTABLE, key)
+        problem = set_key_problem(Scenario, SETTABLE, key)
         if problem is not None:
             return problem
     return None

@@ -14,7 +14,6 @@ sweep).
 
 from __future__ import annotations
 
-import difflib
 import itertools
 import math
 from collections.abc import Mapping
@@ -26,7 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from swarmfield.scenario.errors import format_error, show
 from swarmfield.scenario.keys import assign_paths as assign
-from swarmfield.scenario.keys import flatten_updates, key_walk
+from swarmfield.scenario.keys import flatten_updates, key_walk, nearest_key
 from swarmfield.scenario.load import ScenarioError, load_scenario, preset_path, read_file
 from swarmfield.scenario.schema import Scenario
 from swarmfield.sweep.seeds import run_seeds
@@ -346,11 +345,10 @@ def key_problem(key: str) -> str | None:
     if problem == "value":
         return f"unknown scenario key: {where} is a value, not a table"
     if problem == "unknown":
-        fields = model.model_fields
-        close = difflib.get_close_matches(parts[depth], list(fields), n=1, cutoff=0.6)
-        if close:
-            return f"unknown scenario key; did you mean {'.'.join([*parts[:depth], *close])!r}?"
-        return f"unknown scenario key; {where} has: {', '.join(fields)}"
+        hint = nearest_key(parts, depth, model)
+        if hint is not None:
+            return f"unknown scenario key; did you mean {hint!r}?"
+        return f"unknown scenario key; {where} has: {', '.join(model.model_fields)}"
     if model is not None and model is not Scenario:
         return f"{key} is a table; name one of its keys: {', '.join(model.model_fields)}"
     return None
