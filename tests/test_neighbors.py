@@ -441,6 +441,83 @@ def test_groups_with_equal_avoidance_records_share_one_evaluation_per_pair():
 # --- determinism, inputs --------------------------------------------------------------------------
 
 
+@numba.njit
+def _hashed_keys(c, mask):
+    """The hashed layout's bucket of each cell (m, 3) (cells._hash, compiled-only)."""
+    out = np.empty(c.shape[0], dtype=np.int64)
+    for t in range(c.shape[0]):
+        out[t] = cells._hash(c[t, 0], c[t, 1], c[t, 2], mask)
+    return out
+
+
+def canonical_oracle(X, dim, ids, rc):
+    """The cell list cells.build documents, from numpy: each robot's cell floor((x − lo)/h)
+    with h = r_c·(1 + 16ε(extent/r_c + 1)), its bucket (dense: x fastest; else hashed into
+    2^k ≥ 2m), the robots sorted by (bucket, row). Returns (cells, order, dense, sides, starts)."""
+    m = ids.size
+    P = np.zeros((m, 3))
+    P[:, :dim] = X[:, :dim]
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    extent = float((hi - lo).max())
+    h = rc * (1.0 + 16.0 * float(np.finfo(float).eps) * (extent / rc + 1.0))
+    c = np.floor((P - lo) / h).astype(np.int64)
+    nx, ny, nz = (int(v) + 1 for v in c.max(axis=0))
+    dense = nx * ny * nz <= 4 * m + 64
+    if dense:
+        key, nb = c[:, 0] + nx * (c[:, 1] + ny * c[:, 2]), nx * ny * nz
+    else:
+        nb = 1 << max(int(math.ceil(math.log2(2 * m))), 0)
+        key = _hashed_keys(c, nb - 1)
+    order = np.lexsort((ids, key))  # by bucket, then row
+    starts = np.searchsorted(key[order], np.arange(nb + 1))
+    return c, order, dense, (nx, ny, nz), starts
+
+
+@pytest.mark.kernel
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(1, 300),
+    dim=st.sampled_from([2, 3]),
+    seed=st.integers(0, 2**31 - 1),
+    outlier=st.booleans(),
+    moved=st.floats(0.0, 2.0),
+)
+def test_the_cell_list_is_sorted_by_bucket_then_row(n, dim, seed, outlier, moved):
+    """cells.build against a numpy oracle: each robot's cell, the grid's sides, the buckets'
+    starts and the canonical order (bucket, row), whatever the internal order — shuffled, or
+    the last build's canonical order after the robots moved (``moved``, in cells: most stay
+    in place, some change cells, the case the step meets at every build); rows any distinct
+    integers; dense and hashed layouts (a robot far away)."""
+    rng = np.random.default_rng(seed)
+    rc = 2.0
+    X = rng.uniform(0.0, rc * max(n, 8) ** (1.0 / dim) * 1.5, (n, dim))
+    if outlier:
+        X[rng.integers(n)] = 1e9
+    ids = rng.choice(10 * n + 10, size=n, replace=False).astype(np.int64)
+    tab = rng.integers(0, 3, n).astype(np.int64)
+    ws = cells.workspace(n)
+
+    def check(X, ids, tab):
+        X = np.ascontiguousarray(X)
+        ok, dense, nx, ny, nz, mask = _build(X, dim, ids, tab, rc, ws)
+        c, order, dense_o, sides, starts = canonical_oracle(X, dim, ids, rc)
+        assert ok and dense == dense_o and (nx, ny, nz) == sides
+        np.testing.assert_array_equal(ws.cells[:n], c)
+        np.testing.assert_array_equal(ws.order[:n], order)
+        np.testing.assert_array_equal(ws.starts[: starts.size], starts)
+        np.testing.assert_array_equal(ws.sid, ids[order])
+        np.testing.assert_array_equal(ws.stab, tab[order])
+        np.testing.assert_array_equal(ws.sp[:, :dim], X[order, :dim])
+        np.testing.assert_array_equal(ws.acc, np.tile([0.0, 0.0, 0.0, math.inf], (n, 1)))
+        return order
+
+    perm = rng.permutation(n)
+    order = check(X[perm], ids[perm], tab[perm])
+    X, ids, tab = X[perm][order], ids[perm][order], tab[perm][order]  # as the step keeps them
+    X = X + rng.normal(0.0, moved * rc, X.shape) * (rng.random((n, 1)) < 0.3)
+    check(X, ids, tab)
+
+
 @pytest.mark.kernel
 def test_deterministic_and_independent_of_row_order():
     rng = np.random.default_rng(11)

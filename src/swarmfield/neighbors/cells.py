@@ -126,62 +126,58 @@ def build(X, dim, ids, tab, rc, ws):
         hi0 = max(hi0, px)
         hi1 = max(hi1, py)
         hi2 = max(hi2, pz)
-        acc[t, 0] = 0.0
-        acc[t, 1] = 0.0
-        acc[t, 2] = 0.0
-        acc[t, 3] = math.inf
     if not ok or m == 0:
         return ok, True, 1, 1, 1, 0
     extent = max(hi0 - lo0, hi1 - lo1, hi2 - lo2)
     h = rc * (1.0 + 16.0 * _EPS * (extent / rc + 1.0))
-    nx = 1
-    ny = 1
-    nz = 1
-    for t in range(m):
-        c = _cell((X[t, 0] - lo0) / h)
-        cells[t, 0] = c
-        nx = max(nx, c + 1)
-        c = _cell((X[t, 1] - lo1) / h)
-        cells[t, 1] = c
-        ny = max(ny, c + 1)
-        c = _cell(((X[t, 2] if three else 0.0) - lo2) / h)
-        cells[t, 2] = c
-        nz = max(nz, c + 1)
+    # the grid's sides from the bounds: a robot's cell coordinate is monotonic in its
+    # coordinate (a rounded difference, divided by h > 0, floored, clamped), so the largest
+    # is the one of the largest coordinate
+    nx = _cell((hi0 - lo0) / h) + 1
+    ny = _cell((hi1 - lo1) / h) + 1
+    nz = _cell((hi2 - lo2) / h) + 1
     dense = float(nx) * float(ny) * float(nz) <= 4.0 * m + 64.0
     if dense:
         nb = nx * ny * nz
         mask = 0
-        for t in range(m):
-            key[t] = cells[t, 0] + nx * (cells[t, 1] + ny * cells[t, 2])
     else:
         nb = 1
         while nb < 2 * m:
             nb *= 2
         mask = nb - 1
-        for t in range(m):
-            key[t] = _hash(cells[t, 0], cells[t, 1], cells[t, 2], mask)
     for b in range(nb + 1):
         starts[b] = 0
-    for t in range(m):
-        starts[key[t] + 1] += 1
+    for t in range(m):  # each robot's cell and bucket, counted
+        cx = _cell((X[t, 0] - lo0) / h)
+        cy = _cell((X[t, 1] - lo1) / h)
+        cz = _cell(((X[t, 2] if three else 0.0) - lo2) / h)
+        cells[t, 0] = cx
+        cells[t, 1] = cy
+        cells[t, 2] = cz
+        b = cx + nx * (cy + ny * cz) if dense else _hash(cx, cy, cz, mask)
+        key[t] = b
+        starts[b + 1] += 1
     for b in range(nb):
         starts[b + 1] += starts[b]
-    for t in range(m):  # counting sort, stable in the internal order
-        b = key[t]
-        order[starts[b]] = t
-        starts[b] += 1
+    for t in range(m):  # counting sort, stable in the internal order; until the robots
+        b = key[t]  # are in place, sid holds the sort key (bucket, row) as one integer
+        q = starts[b]  # (buckets ≤ 4m + 65 < 2^31, rows < 2^32: far more robots than
+        order[q] = t  # memory holds)
+        sid[q] = (b << 32) | ids[t]
+        starts[b] = q + 1
     for b in range(nb, 0, -1):  # starts[b] now holds the end of bucket b: shift back
         starts[b] = starts[b - 1]
     starts[0] = 0
-    for b in range(nb):  # within a bucket: ascending row (insertion sort; buckets are small
-        lo = starts[b]  # and already sorted unless a robot changed cells)
-        for u in range(lo + 1, starts[b + 1]):
+    for u in range(1, m):  # within a bucket: ascending row (insertion sort on the keys,
+        k = sid[u]  # contiguous: a bucket is in order already unless a robot changed cells)
+        if k < sid[u - 1]:
             v = order[u]
-            row = ids[v]
             w = u - 1
-            while w >= lo and ids[order[w]] > row:
+            while w >= 0 and sid[w] > k:  # (never past its bucket's start: keys ascend)
+                sid[w + 1] = sid[w]
                 order[w + 1] = order[w]
                 w -= 1
+            sid[w + 1] = k
             order[w + 1] = v
     for u in range(m):
         t = order[u]
@@ -190,6 +186,10 @@ def build(X, dim, ids, tab, rc, ws):
         sp[u, 2] = X[t, 2] if three else 0.0
         sid[u] = ids[t]
         stab[u] = tab[t]
+        acc[u, 0] = 0.0
+        acc[u, 1] = 0.0
+        acc[u, 2] = 0.0
+        acc[u, 3] = math.inf
     return ok, dense, nx, ny, nz, mask
 
 
