@@ -598,6 +598,26 @@ def _rebuild_on_threads(X, ids, grp, tb, rl, ws, start, partner, ref) -> Callabl
     return rebuild
 
 
+def case_calls_memory(spec: dict) -> dict:
+    """Resident memory (VmRSS) and its peak (VmHWM), MiB, after each of ``calls`` calls of
+    ``engine.advance`` of ``steps`` steps: every call from the same state (as the scaling case
+    times it), or each from the last one's (``"chain": true``, as a run goes on). Shows what
+    the C library's allocator keeps from call to call (docs/performance.md, "Memory at 10⁶");
+    run it with and without ``MALLOC_MMAP_THRESHOLD_`` set to compare."""
+    sim = Simulation(swarm_scenario(spec["n"], spec.get("vehicle", "rc_truck")))
+    model = replace(sim.model, backend="numba")
+    s, rss, hwm = sim.state, [], []
+    for _ in range(spec.get("calls", 6)):
+        out, _ = engine.advance(model, s, spec.get("steps", 2))
+        if spec.get("chain", False):
+            s = out
+        del out
+        rss.append(vm("VmRSS"))
+        hwm.append(vm("VmHWM"))
+    return {"rss_mib": rss, "hwm_mib": hwm, "malloc_mmap_threshold": os.environ.get(
+        "MALLOC_MMAP_THRESHOLD_", "(default)")}  # fmt: skip
+
+
 def case_skins(spec: dict) -> dict:
     """ns per robot-step of N rc_trucks on a ring (``avoidance.distance = "auto"``: crowded)
     for each ``engine.neighbour_skin`` of ``skins`` (ft, "auto", 0 = no list), on one thread,
@@ -662,6 +682,7 @@ CASES = {
     "first_call": case_first_call,
     "neighbour_list": case_neighbour_list,
     "skins": case_skins,
+    "calls_memory": case_calls_memory,
 }
 
 

@@ -101,6 +101,14 @@ def test_the_skins_case_times_each_skin():
     assert all(v > 0 for v in r["ns_per_robot_step"].values())
 
 
+def test_the_calls_memory_case_reports_each_call():
+    for chain in (False, True):
+        r = cases.case_calls_memory({"n": 300, "calls": 3, "steps": 2, "chain": chain})
+        assert len(r["rss_mib"]) == len(r["hwm_mib"]) == 3
+        assert all(0 < a <= b for a, b in zip(r["rss_mib"], r["hwm_mib"], strict=True))
+        assert r["hwm_mib"] == sorted(r["hwm_mib"])  # a peak never falls
+
+
 def test_the_neighbour_list_case_sums_what_the_cell_sweep_sums():
     """The neighbour-list case times the step's own list parts; its numbers mean something
     only if the list's sweep finds every pair the cell sweep finds: the same sums up to the
