@@ -569,7 +569,7 @@ def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
     t_threads = _timed(_rebuild_on_threads(X, ids, grp, tb, rl, ws, start, lst, ref), reps)[0]
     every = max(1.0, loop.verlet.HALF_SKIN * skin / moved) if moved > 0 else math.inf
     return {
-        "listed_pairs_per_robot": start[n] / n,
+        "listed_pairs_per_robot": float((start[:, 1] - start[:, 0]).sum()) / n,
         "list_sweep_ns": t_step * ns,
         "rebuild_ns": t_rebuild * ns,
         "rebuild_on_two_threads_ns": t_threads * ns,
@@ -582,18 +582,19 @@ def _with_list(skin, X, ids, grp, tb, ws, want, t_cells, moved, reps) -> dict:
 
 def _rebuild_on_threads(X, ids, grp, tb, rl, ws, start, partner, ref) -> Callable[[], None]:
     """The threaded driver's rebuild of the list as a call: the cell list, then the listing in
-    parts on the calling thread and one pool thread (``threaded._listing``), with the parts'
-    arrays kept from one rebuild to the next, as the driver keeps them within a call."""
+    4 parts on the calling thread and one pool thread (``threaded._listing``), the partner
+    array and the pairs of each layer kept from one rebuild to the next, as the driver keeps
+    them within a call."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from swarmfield.compiled import loop, parts, threaded
+    from swarmfield.compiled import parts, threaded
 
-    mem = [np.empty(16 * X.shape[0] // 4 + 256, dtype=loop.verlet.PARTNER) for _ in range(4)]
     pool = ThreadPoolExecutor(max_workers=1)
+    kept, last = [partner], [None, None]
 
     def rebuild() -> None:
         _, _, nx, ny, nz, _, _ = parts.list_cells(X, ids, grp, tb, rl, ws)
-        threaded._listing(pool, 1, mem, nx, ny, nz, tb, rl, ws, start, partner, ref)
+        kept[0] = threaded._listing(pool, 1, 4, nx, ny, nz, tb, rl, ws, start, kept[0], ref, last)
 
     return rebuild
 

@@ -677,10 +677,14 @@ def test_a_skin_loads(value, skin):
 
 
 @pytest.mark.parametrize("name", CASES)
-def test_the_threaded_build_joins_its_parts_into_the_serial_list(name):
-    """The threaded driver lists the cell layers in parts, each into an array of its own
-    (grown when too small: here they start with one slot), and joins them in cell order:
-    the same starts, partners and build positions as the serial build."""
+def test_the_threaded_build_lists_what_the_serial_build_lists(name):
+    """The threaded driver lists the cell layers in parts, each into the one partner array
+    from a slot of its own: every robot gets the partners the serial build gives it, in its
+    order, and the same build positions, its range after the last robot's. A first build
+    gives each part the most its candidates can take (a partner array one slot long is
+    replaced); the next, with the pairs of each layer it recorded, room for those plus a
+    little (the array shrunk to it); where that room is too small (a record of no pairs) the
+    part stops and the build is made again with the most room — the same list each time."""
     from concurrent.futures import ThreadPoolExecutor
 
     from swarmfield.compiled import parts
@@ -696,17 +700,34 @@ def test_the_threaded_build_joins_its_parts_into_the_serial_list(name):
     built = parts.list_rebuild(X, ids, grp, tb, rl, ws, start, partner, ref)
     ok, dense, nx, ny, nz, _, partner, listed = built
     assert ok and dense and listed
-    want = (start.copy(), partner[: start[m]].copy(), ref.copy())
+    want = [partner[a0:a1].tolist() for a0, a1 in start]
+    listed_pairs = sum(len(w) for w in want)
+
+    def check(start2, partner2, ref2):
+        assert [partner2[a0:a1].tolist() for a0, a1 in start2] == want
+        assert np.array_equal(ref2, ref)
+        assert np.all(start2[:, 0] <= start2[:, 1]) and np.all(start2[1:, 0] >= start2[:-1, 1])
+
     start2, partner2, ref2 = parts.new_list(m)
-    mem = [np.empty(1, dtype=verlet.PARTNER) for _ in range(5)]
+    last: list = [None, None]
     with ThreadPoolExecutor(max_workers=1) as pool:
-        partner2 = threaded._listing(
-            pool, 1, mem, nx, ny, nz, tb, rl, ws, start2, np.empty(1, verlet.PARTNER), ref2
-        )
-    assert all(p.size > 1 for p in mem)  # each part grew
-    assert np.array_equal(start2, want[0])
-    assert np.array_equal(partner2[: start2[m]], want[1])
-    assert np.array_equal(ref2, want[2])
+        first = threaded._listing(pool, 1, 5, nx, ny, nz, tb, rl, ws, start2,
+                                  np.empty(1, verlet.PARTNER), ref2, last)  # fmt: skip
+        check(start2, first, ref2)
+        assert first.size > 2 * listed_pairs  # the most room: several times the pairs
+        layers = nz if tb.dim == 3 else ny
+        assert last[0] == (nx, ny, nz) and last[1].size == layers
+        assert last[1].sum() == listed_pairs
+        again = threaded._listing(pool, 1, 3, nx, ny, nz, tb, rl, ws, start2, first, ref2, last)
+        check(start2, again, ref2)
+        assert listed_pairs <= again.size < first.size / 2  # the pairs and a little
+        kept = threaded._listing(pool, 1, 3, nx, ny, nz, tb, rl, ws, start2, again, ref2, last)
+        assert kept is again
+        check(start2, kept, ref2)
+        last[1] = np.zeros_like(last[1])  # room for no pairs: the parts cannot fit
+        retried = threaded._listing(pool, 1, 4, nx, ny, nz, tb, rl, ws, start2, kept, ref2, last)
+        check(start2, retried, ref2)
+        assert retried.size > 2 * listed_pairs and last[1].sum() == listed_pairs
 
 
 def test_a_returned_ref_is_read_only_and_compiles_nothing_twice(monkeypatch):
@@ -753,7 +774,7 @@ def test_every_pair_within_the_cut_off_is_listed_while_no_robot_moved_half_the_s
     have = {
         (min(rows[a], rows[s]), max(rows[a], rows[s]))
         for a in range(m)
-        for s in partner[start[a] : start[a + 1]]
+        for s in partner[start[a, 0] : start[a, 1]]
     }
     rng = np.random.default_rng(seed)
     p0 = X[:, :2]

@@ -6,8 +6,8 @@ compiled helpers, so the threaded step is bitwise the serial one): the start of 
 (:func:`gather`, :func:`new_workspace`, :func:`new_list`, :func:`ref_rows`); a step's parts
 taken as work items in turn (:func:`dense_items`, :func:`hashed_items`, :func:`list_items`,
 :func:`rows_items`, waited for with :func:`items_done`); the cell list (:func:`build`) or the
-neighbour list's start and build (:func:`list_load`, :func:`list_cells`, :func:`list_some`,
-:func:`list_join`); the step's end (:func:`commit`, :func:`commit_listed`); and the call's
+neighbour list's start and build (:func:`list_load`, :func:`list_cells`, :func:`list_offsets`,
+:func:`list_some`); the step's end (:func:`commit`, :func:`commit_listed`); and the call's
 (:func:`ref_out`, :func:`scatter`). :func:`rows`, :func:`list_part` and :func:`list_rebuild`
 (one range, or the list's build on one thread, as the serial kernel builds it) are for the
 benchmarks and tests that time or check the parts.
@@ -169,17 +169,27 @@ def list_cells(X, ids, grp, tb, rl, ws):
 
 
 @driver
-def list_some(nx, ny, nz, tb, rl, ws, c0, c1, start, part):
-    """Threaded driver, a build of the neighbour list, part 2: the partners of the robots of
-    cells c0 … c1 − 1 into ``part`` (:func:`swarmfield.neighbors.verlet.listing_part`)."""
-    return verlet.listing_part(tb.dim == 3, nx, ny, nz, rl * rl, ws, c0, c1, start, part)
+def list_offsets(tb, nx, ny, nz, ws, cuts):
+    """Threaded driver, a build of the neighbour list, part 2: for the dense cells cut at
+    ``cuts`` (cell numbers, ascending) into parts, the first slot of each part after the most
+    the parts before it can list (:func:`swarmfield.neighbors.verlet.room`; the last entry:
+    the most of all) and the largest room of one cell in each part."""
+    offs = np.zeros(cuts.size, dtype=np.int64)
+    largest = np.zeros(cuts.size - 1, dtype=np.int64)
+    for j in range(cuts.size - 1):
+        total, largest[j] = verlet.room(tb.dim == 3, nx, ny, nz, ws, cuts[j], cuts[j + 1])
+        offs[j + 1] = offs[j] + total
+    return offs, largest
 
 
 @driver
-def list_join(part, e, off, a0, a1, start, partner, ws, ref):
-    """Threaded driver, a build of the neighbour list, part 3: one part into place
-    (:func:`swarmfield.neighbors.verlet.listing_join`)."""
-    verlet.listing_join(part, e, off, a0, a1, start, partner, ws, ref)
+def list_some(nx, ny, nz, tb, rl, ws, c0, c1, start, partner, e, limit, ref, pairs, per):
+    """Threaded driver, a build of the neighbour list, part 3: the partners of the robots of
+    cells c0 … c1 − 1 into partner[e:limit], their build positions into ``ref``, the pairs of
+    each of their layers into ``pairs``; −1 where they might not fit
+    (:func:`swarmfield.neighbors.verlet.listing_part`)."""
+    return verlet.listing_part(tb.dim == 3, nx, ny, nz, rl * rl, ws, c0, c1, start, partner, e,
+                               limit, ref, pairs, per)  # fmt: skip
 
 
 @driver
@@ -225,8 +235,8 @@ __all__ = [
     "list_items",
     "gather",
     "list_cells",
-    "list_join",
     "list_load",
+    "list_offsets",
     "list_part",
     "list_rebuild",
     "list_some",

@@ -18,8 +18,8 @@ With the neighbour list (:func:`loop.kernel_listed`), part 1 is nothing while th
 holds (the last step's part 3 has put the positions into the list's slots; on a call's
 first step :func:`parts.list_load` does, robots split into work items), else a build:
 :func:`parts.list_cells` (one work item), then :func:`_listing` (the layers listed in
-parts, the parts joined); part 2 sweeps the list's layers as the cells'
-(:func:`parts.list_items`). A call that resumes a list (the state's build positions,
+parts, each from a slot of its own in the one list); part 2 sweeps the list's layers as
+the cells' (:func:`parts.list_items`). A call that resumes a list (the state's build positions,
 :func:`parts.ref_rows`) builds it from them the same way.
 
 Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
@@ -48,6 +48,9 @@ ITEMS_MAX = 64
 ITEM_ROBOTS = 1024
 #: Reads of the done count between looks at the pool threads, waiting for a part's last items.
 SPINS = 1 << 16
+#: A piece of a list's build gets room for the pairs its layers listed at the last build
+#: plus 1/SLACK of them (:func:`_listing`).
+SLACK = 16
 
 
 def _splits(total: int, parts: int) -> list[tuple[int, int]]:
@@ -77,31 +80,46 @@ def _layer_splits(
     return [(bounds[j], bounds[j + 1]) for j in range(len(bounds) - 1) if bounds[j + 1] > bounds[j]]
 
 
-def _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start, partner, lref) -> np.ndarray:
+def _listing(pool, helpers, pieces, nx, ny, nz, tb, rl, ws, start, partner, lref,
+             last) -> np.ndarray:  # fmt: skip
     """A build of the neighbour list after its cell list, on threads: the cell layers cut into
-    ``len(mem)`` ranges of nearly equal numbers of robots, each listed into a part of its own
-    (``mem``: the parts' arrays, kept from one build to the next), then the parts joined in
-    cell order, which is the list the serial build makes. Returns the partner array (a larger
-    one where it had too little room)."""
+    ``pieces`` ranges of nearly equal numbers of robots, each listed into the one partner array
+    from a slot of its own, which gives each robot the partners the serial build gives it, in
+    its order (the list is held once: no piece is copied).
+
+    A piece's room: where ``last`` (this call's record, [grid, pairs of each layer]) holds the
+    pairs its layers listed at the last build on the same grid, those plus 1/:data:`SLACK`,
+    plus the largest room one of its cells can need; else, or where a piece might not fit,
+    the most its robots' candidates can take (:func:`parts.list_offsets`), several times the
+    pairs. The robots move less than half the skin between builds, so their layers' pairs
+    change little. Returns the partner array: a new one where it had too little room, or
+    more than twice the room it needs (after a build with the most room: its pages of room
+    between pieces are dropped)."""
     three = tb.dim == 3
     per = nx * ny if three else nx
     layers = nz if three else ny
-    splits = _layer_splits(ws.starts, per, layers, 0, len(mem), 1)
-    cuts = [(t0 * per, t1 * per) for t0, t1 in splits]
-    pieces = _share(pool, helpers, parts.list_some,
-                   [(nx, ny, nz, tb, rl, ws, c0, c1, start, mem[j])
-                    for j, (c0, c1) in enumerate(cuts)])  # fmt: skip
-    mem[: len(pieces)] = [p for p, _ in pieces]
-    counts = [int(e) for _, e in pieces]
-    total = sum(counts)
-    if partner.size < total:
-        partner = np.empty(total + total // 4, dtype=verlet.PARTNER)
-    offs = np.cumsum([0, *counts])
-    starts = ws.starts
-    _share(pool, helpers, parts.list_join,
-           [(p, e, int(off), int(starts[c0]), int(starts[c1]), start, partner, ws, lref)
-            for (p, e), off, (c0, c1) in zip(pieces, offs[:-1], cuts, strict=True)])  # fmt: skip
-    start[start.size - 1] = total
+    splits = _layer_splits(ws.starts, per, layers, 0, pieces, 1)
+    cuts = np.array([splits[0][0] * per, *(t1 * per for _, t1 in splits)], dtype=np.int64)
+    most, largest = parts.list_offsets(tb, nx, ny, nz, ws, cuts)
+    pairs = np.zeros(layers, dtype=np.int64)
+    tries = [most]
+    if last[0] == (nx, ny, nz):
+        per_layer = np.concatenate(([0], np.cumsum(last[1])))
+        t = cuts // per
+        listed = per_layer[t[1:]] - per_layer[t[:-1]]
+        rooms = np.minimum(listed + listed // SLACK + largest + sweep.BUFFER, np.diff(most))
+        tries.insert(0, np.concatenate(([0], np.cumsum(rooms))))
+    for offs in tries:
+        need = int(offs[-1])
+        if partner.size < need or partner.size > 2 * need + sweep.BUFFER:
+            partner = np.empty(need + need // SLACK + sweep.BUFFER, dtype=verlet.PARTNER)
+        ends = _share(pool, helpers, parts.list_some,
+                      [(nx, ny, nz, tb, rl, ws, int(cuts[j]), int(cuts[j + 1]), start, partner,
+                        int(offs[j]), int(offs[j + 1]), lref, pairs, per)
+                       for j in range(cuts.size - 1)])  # fmt: skip
+        if min(ends) >= 0:
+            break
+    last[:] = [(nx, ny, nz), pairs]
     return partner
 
 
@@ -165,8 +183,7 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     else:
         ref0, skin, ws, start, partner, lref, listed, nx, ny, nz = listing
         rl = tb.rc + skin
-        room = verlet.FIRST_ROOM * (m // items + 1) + sweep.BUFFER
-        mem = [np.empty(room, dtype=verlet.PARTNER) for _ in range(items)]  # the parts of a build
+        last: list = [None, None]  # the grid and pairs per layer of this call's last build
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
     robot_items = _splits(m, items)
@@ -189,8 +206,8 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                 _, _, nx, ny, nz, _, listed = parts.list_cells(P0, ids, grp, tb, rl, ws)
                 del P0  # (the cells hold the positions now: 24 MB less at 10⁶ robots)
                 if listed:
-                    partner = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
-                                       partner, lref)  # fmt: skip
+                    partner = _listing(pool, helpers, items, nx, ny, nz, tb, rl, ws, start,
+                                       partner, lref, last)  # fmt: skip
         for s in range(n):
             k = s if ref.shape[0] > 1 else 0
             if listing is None:  # one work item each
@@ -208,8 +225,8 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
                 else:
                     ok, dense, nx, ny, nz, mask, listed = parts.list_cells(X, ids, grp, tb, rl, ws)
                     if listed:
-                        partner = _listing(pool, helpers, mem, nx, ny, nz, tb, rl, ws, start,
-                                           partner, lref)  # fmt: skip
+                        partner = _listing(pool, helpers, items, nx, ny, nz, tb, rl, ws, start,
+                                           partner, lref, last)  # fmt: skip
             if not ok:
                 status = loop.STATUS_BAD_POSITION
                 break

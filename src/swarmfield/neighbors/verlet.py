@@ -18,7 +18,9 @@ lies in its first robot's layer or the next one, so the even layers may run on t
 the odd ones, as in :func:`.sweep.dense_layers`. The dense cell layout only (the callers sweep
 a hashed layout's cells directly), and only where :func:`fits` (a swarm packed so densely that
 its list would hold O(N²) pairs keeps none). Memory: one int32 per listed pair
-(:data:`PARTNER`).
+(:data:`PARTNER`) and two int64 per robot (its partners' first and last slots: a build on
+threads lists each part of the layers into the one array from a slot of its own, with a
+little room left between parts; see :func:`swarmfield.compiled.threaded._listing`).
 """
 
 from __future__ import annotations
@@ -45,22 +47,23 @@ HALF_SKIN = 0.49
 
 @inline
 def new_list(m):
-    """The list's arrays for m robots: (start (m + 1,), partner, ref (m, 3))."""
-    return (np.zeros(m + 1, dtype=np.int64), np.empty(FIRST_ROOM * m + BUFFER, dtype=PARTNER),
+    """The list's arrays for m robots: (start (m, 2), partner, ref (m, 3)); robot a's
+    partners are partner[start[a, 0]:start[a, 1]]."""
+    return (np.zeros((m, 2), dtype=np.int64), np.empty(FIRST_ROOM * m + BUFFER, dtype=PARTNER),
             np.empty((m, 3)))  # fmt: skip
 
 
 @stage
 def listing(three, nx, ny, nz, rl2, ws, start, partner, ref):
     """List every robot's half-shell partners within √rl2 (ft) from the dense cell list in
-    ``ws`` (:func:`.cells.build` with side ≥ √rl2): robot a's in partner[start[a]:start[a + 1]]
-    (canonical slots, in the order the cell sweep would screen them), and the positions it
-    was built from into ``ref`` (m, 3). Returns the partner array (a new one, when it had too
-    little room) and the number of pairs listed. (The caller checks :func:`fits` first.)"""
+    ``ws`` (:func:`.cells.build` with side ≥ √rl2): robot a's in
+    partner[start[a, 0]:start[a, 1]] (canonical slots, in the order the cell sweep would
+    screen them), and the positions it was built from into ``ref`` (m, 3). Returns the
+    partner array (a new one, when it had too little room) and the number of pairs listed.
+    (The caller checks :func:`fits` first.)"""
     sp = ws.sp
     m = sp.shape[0]
-    partner, e = _list_cells(three, nx, ny, nz, rl2, ws, 0, nx * ny * nz, start, partner, 0)
-    start[m] = e
+    partner, e = _list_cells(three, nx, ny, nz, rl2, ws, 0, nx * ny * nz, start, partner, 0, -1)
     for u in range(m):
         ref[u, 0] = sp[u, 0]
         ref[u, 1] = sp[u, 1]
@@ -69,49 +72,62 @@ def listing(three, nx, ny, nz, rl2, ws, start, partner, ref):
 
 
 @stage
-def listing_part(three, nx, ny, nz, rl2, ws, c0, c1, start, part):
+def listing_part(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e, limit, ref, pairs, per):
     """:func:`listing` of the robots of cells c0 … c1 − 1 only (one work item of a threaded
-    build), into an array of its own (``part``, grown where it has too little room): returns
-    (part, e), the e partners in part[:e], with start[a] counted from part's first slot
-    (:func:`listing_join` puts them in place)."""
-    return _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, part, 0)
+    build), from slot e on, into partner[e:limit] at most (the part's room: the parts of one
+    array never meet), their build positions into ``ref``, the pairs listed for the robots
+    of each layer t (cells per·t … per·(t + 1) − 1, c0 and c1 at layers' edges) into
+    pairs[t]. Returns the next free slot, or −1 where a cell's robots could list more than
+    the room left (:func:`room`; the part then stops, its list unfinished)."""
+    e = _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e, limit)[1]
+    if e < 0:
+        return e
+    sp, starts = ws.sp, ws.starts
+    for a in range(starts[c0], starts[c1]):
+        ref[a, 0] = sp[a, 0]
+        ref[a, 1] = sp[a, 1]
+        ref[a, 2] = sp[a, 2]
+    for t in range(c0 // per, c1 // per):
+        got = 0
+        for a in range(starts[t * per], starts[(t + 1) * per]):
+            got += start[a, 1] - start[a, 0]
+        pairs[t] = got
+    return e
+
+
+@stage
+def room(three, nx, ny, nz, ws, c0, c1):
+    """The most partners the robots of dense cells c0 … c1 − 1 can list: each robot's
+    half-shell candidates, counted as for the cell's first robot (which has the most), the
+    room :func:`listing` makes for a cell before listing it. Returns (the room of all, the
+    largest of one cell)."""
+    starts = ws.starts
+    r_lo = ints(6)
+    r_hi = ints(6)
+    total = 0
+    largest = 0
+    cx, cy, cz = cell_xyz(c0, nx, ny)
+    for c in range(c0, c1):
+        if c > c0:
+            cx, cy, cz = next_cell(cx, cy, cz, nx, ny)
+        a0 = starts[c]
+        a1 = starts[c + 1]
+        if a0 < a1:
+            most = (a1 - a0) * _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo,
+                                           r_hi)[2]  # fmt: skip
+            total += most
+            largest = max(largest, most)
+    return total, largest
 
 
 @stage
 def fits(three, nx, ny, nz, ws):
     """Whether the dense cell list in ``ws`` may be listed: its robots have at most
     :data:`CANDIDATES_MAX` half-shell candidates each on average (the pairs a list could hold
-    at most). Decided from the cells alone, so the same for any split of the listing over
-    threads."""
-    starts = ws.starts
-    r_lo = ints(6)
-    r_hi = ints(6)
-    total = 0.0
-    cx = cy = cz = 0
-    for c in range(nx * ny * nz):
-        if c > 0:
-            cx, cy, cz = next_cell(cx, cy, cz, nx, ny)
-        a0 = starts[c]
-        a1 = starts[c + 1]
-        if a0 < a1:
-            most = _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi)[2]
-            total += (a1 - a0) * most
-    return total <= CANDIDATES_MAX * float(starts[nx * ny * nz])
-
-
-@stage
-def listing_join(part, e, off, a0, a1, start, partner, ws, ref):
-    """A :func:`listing_part` of the robots a0 … a1 − 1 into partner[off:off + e], their
-    starts moved by off, their build positions into ``ref``: the parts joined in cell order
-    are the list :func:`listing` makes."""
-    for k in range(e):
-        partner[off + k] = part[k]
-    sp = ws.sp
-    for a in range(a0, a1):
-        start[a] += off
-        ref[a, 0] = sp[a, 0]
-        ref[a, 1] = sp[a, 1]
-        ref[a, 2] = sp[a, 2]
+    at most, :func:`room`). Decided from the cells alone, so the same for any split of the
+    listing over threads."""
+    total = room(three, nx, ny, nz, ws, 0, nx * ny * nz)[0]
+    return float(total) <= CANDIDATES_MAX * float(ws.starts[nx * ny * nz])
 
 
 @inline
@@ -127,9 +143,11 @@ def _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi):
 
 
 @inline
-def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
+def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e, limit):
     """The partners of the robots of cells c0 … c1 − 1 from slot e on, the array grown where it
-    has too little room: returns (partner, next free slot)."""
+    has too little room: returns (partner, next free slot). With a ``limit`` ≥ 0, never past
+    slot limit − 1 instead: the next free slot is −1 where a cell's robots could list more
+    than the room left (the list then unfinished)."""
     sp, starts = ws.sp, ws.starts
     r_lo = ints(6)
     r_hi = ints(6)
@@ -143,6 +161,8 @@ def _list_cells(three, nx, ny, nz, rl2, ws, c0, c1, start, partner, e):
             continue
         hi0, nr, most = _candidates(c, cx, cy, cz, three, nx, ny, nz, starts, r_lo, r_hi)
         most *= a1 - a0  # the most pairs this cell's robots can list
+        if limit >= 0 and e + most > limit:
+            return partner, -1
         if e + most > partner.size:
             more = np.empty(max(2 * partner.size, e + most), dtype=PARTNER)
             more[:e] = partner[:e]
@@ -158,7 +178,7 @@ def _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e):
     the next free slot."""
     spf = sp.reshape(sp.size)  # the positions' flat view (row3)
     for a in range(a0, a1):
-        start[a] = e
+        start[a, 0] = e
         r_lo[0] = a + 1
         r_hi[0] = hi0
         xi = sp[a, 0]
@@ -180,6 +200,7 @@ def _list_cell(three, a0, a1, hi0, nr, r_lo, r_hi, rl2, sp, start, partner, e):
                     dy = yi - spf[k + U1]
                     partner[e] = s
                     e += dx * dx + dy * dy <= rl2
+        start[a, 1] = e
     return e
 
 
@@ -254,8 +275,8 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
         xi = sp[a, 0]
         yi = sp[a, 1]
         zi = sp[a, 2]
-        e0 = start[a]
-        e1 = start[a + 1]
+        e0 = start[a, 0]
+        e1 = start[a, 1]
         while e0 < e1:
             f1 = min(e1, e0 + BUFFER)
             if n and (n + BUFFER > PAIRS or pa.cls != cls):
