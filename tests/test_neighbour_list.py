@@ -730,6 +730,23 @@ def test_the_threaded_build_lists_what_the_serial_build_lists(name):
         assert retried.size > 2 * listed_pairs and last[1].sum() == listed_pairs
 
 
+@pytest.mark.parametrize("name", CASES)
+def test_the_list_builds_record_is_a_hint_only(name, monkeypatch):
+    """The threaded driver sizes a build's parts from the record of the model's last build
+    (kept from call to call); a record of another grid, or of too few pairs, gives the same
+    trajectory bit for bit (the parts then get the most room, or stop and are listed again)."""
+    monkeypatch.setattr(compiled, "PARALLEL_MIN", SMALL)
+    model, s0 = setup(name)
+    want, _ = engine.advance(model, s0, 12)
+    record = compiled._static(model).list_record
+    assert record[0] is not None and record[1].sum() > 0  # kept after the call
+    for bogus in ([(1, 1, 1), np.ones(1, dtype=np.int64)], [record[0], 0 * record[1]]):
+        fresh = replace(model)
+        compiled._static(fresh).list_record[:] = bogus
+        got, _ = engine.advance(fresh, s0, 12)
+        assert got.x.tobytes() == want.x.tobytes()
+
+
 def test_a_returned_ref_is_read_only_and_compiles_nothing_twice(monkeypatch):
     """The state's ref is a read-only view (the kept list is only valid while nobody writes
     it), and handing it back never reaches the kernels as a read-only array: numba would

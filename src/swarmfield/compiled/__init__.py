@@ -71,6 +71,9 @@ class _Static:
         self.order: np.ndarray | None = None  # the live rows as the last call ended
         self.listed: _Listed | None = None  # the neighbour list as the last call left it
         self.lock = threading.Lock()
+        #: the threaded list build's record of its last build (grid, pairs per layer), which
+        #: sizes the next one's parts (threaded._listing; a hint: any record, same result)
+        self.list_record: list = [None, None]
 
     def list_for(self, state: Any, act: np.ndarray, group: np.ndarray, rl: float) -> tuple:
         """The last arguments of :func:`loop.kernel_listed` for a call from ``state`` with the
@@ -263,7 +266,9 @@ def advance(model: Any, state: Any, n: int) -> tuple:
         listing = (ref0, skin, *lst)
     if workers > 1:  # (without the list, the two-argument call the threaded driver always had)
         out = (
-            threaded.run(args, workers) if listing is None else threaded.run(args, workers, listing)
+            threaded.run(args, workers)
+            if listing is None
+            else threaded.run(args, workers, listing, st.list_record)
         )
     elif listing is not None:
         out = loop.kernel_listed(*args, *listing)

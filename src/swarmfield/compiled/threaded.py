@@ -103,8 +103,9 @@ def _listing(pool, helpers, pieces, nx, ny, nz, tb, rl, ws, start, partner, lref
     most, largest = parts.list_offsets(tb, nx, ny, nz, ws, cuts)
     pairs = np.zeros(layers, dtype=np.int64)
     tries = [most]
-    if last[0] == (nx, ny, nz):
-        per_layer = np.concatenate(([0], np.cumsum(last[1])))
+    grid, record = last  # (one step under the GIL: a model's record may be shared)
+    if grid == (nx, ny, nz) and record.size == layers:
+        per_layer = np.concatenate(([0], np.cumsum(record)))
         t = cuts // per
         listed = per_layer[t[1:]] - per_layer[t[:-1]]
         rooms = np.minimum(listed + listed // SLACK + largest + sweep.BUFFER, np.diff(most))
@@ -168,10 +169,12 @@ def _edges(ranges: list[tuple[int, int]]) -> np.ndarray:
     return np.array([ranges[0][0], *(b for _, b in ranges)], dtype=np.int64)
 
 
-def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
+def run(args: tuple, workers: int, listing: tuple | None = None, last: list | None = None) -> tuple:
     """:func:`loop.kernel_serial` (same arguments, same result) on ``workers`` threads; with
     ``listing`` = the last arguments of :func:`loop.kernel_listed` (ref0, skin, ws, start,
-    partner, ref, kept, nx, ny, nz), that kernel (same result)."""
+    partner, ref, kept, nx, ny, nz), that kernel (same result). ``last``: the record of the
+    list's last build that sizes the next one's parts (:func:`_listing`), kept by the caller
+    from call to call (a hint only: any record gives the same result)."""
     x0, alive, act, group, n, ref, tb = args
     m = act.size
     X, ids, grp = parts.gather(x0, act, group)
@@ -183,7 +186,8 @@ def run(args: tuple, workers: int, listing: tuple | None = None) -> tuple:
     else:
         ref0, skin, ws, start, partner, lref, listed, nx, ny, nz = listing
         rl = tb.rc + skin
-        last: list = [None, None]  # the grid and pairs per layer of this call's last build
+        if last is None:
+            last = [None, None]  # the grid and pairs per layer of the last build
     near = np.full(m, math.inf)
     clear = np.full(m, math.inf)
     robot_items = _splits(m, items)
