@@ -19,8 +19,8 @@ holds (the last step's part 3 has put the positions into the list's slots; on a 
 first step :func:`parts.list_load` does, robots split into work items), else a build:
 :func:`parts.list_cells` (one work item), then :func:`_listing` (the layers listed in
 parts, each from a slot of its own in the one list); part 2 sweeps the list's layers as
-the cells' (:func:`parts.list_items`). A call that resumes a list (the state's build positions,
-:func:`parts.ref_rows`) builds it from them the same way.
+the cells' (:func:`parts.list_items`). A call that resumes a list (the state's build
+positions, :func:`parts.ref_rows`) builds it from them the same way.
 
 Every item writes disjoint rows, and every robot's terms are added in an order fixed by the
 positions and rows alone (with the list: by the positions at its build), so the result is
@@ -87,8 +87,9 @@ def _listing(pool, helpers, pieces, nx, ny, nz, tb, rl, ws, start, partner, lref
     from a slot of its own, which gives each robot the partners the serial build gives it, in
     its order (the list is held once: no piece is copied).
 
-    A piece's room: where ``last`` (this call's record, [grid, pairs of each layer]) holds the
-    pairs its layers listed at the last build on the same grid, those plus 1/:data:`SLACK`,
+    A piece's room: where ``last`` (the record of the last build, [grid, pairs of each layer],
+    which the model keeps from call to call) holds the pairs its layers listed at a build on
+    the same grid, those plus 1/:data:`SLACK`,
     plus the largest room one of its cells can need; else, or where a piece might not fit,
     the most its robots' candidates can take (:func:`parts.list_offsets`), several times the
     pairs. The robots move less than half the skin between builds, so their layers' pairs
