@@ -713,3 +713,37 @@ def test_advance_checks_its_arguments():
         engine.advance(model, replace(s0, x=s0.x[:, :4]), 1)
     with pytest.raises(ValueError, match="backend"):
         replace(model, backend="cuda")
+
+
+def _scratch_addresses(pad: int):
+    """A compiled function holding three scratch arrays (``pad`` ints, then 24 and 40 floats)
+    that writes where each starts, modulo 64, into ``out``."""
+    from swarmfield._scratch import floats, ints
+
+    @numba.njit(error_model="numpy")
+    def addresses(out):
+        p = ints(pad)
+        a = floats(24)
+        b = floats(40)
+        for i in range(pad):
+            p[i] = i
+        a[0] = 1.0
+        b[0] = 2.0
+        out[0] = p.ctypes.data % 64
+        out[1] = a.ctypes.data % 64
+        out[2] = b.ctypes.data % 64
+        return p[pad - 1] + a[0] + b[0]
+
+    return addresses
+
+
+@pytest.mark.parametrize("pad", [1, 2, 3, 5])
+def test_scratch_arrays_start_on_a_cache_line(pad):
+    """Every scratch array on the stack starts on a 64-byte boundary, whatever else the frame
+    holds: the vectorised stages load and store it 64 bytes at a time, and a misaligned array
+    splits each of those over two cache lines (at the element's own 8 bytes they started 40
+    bytes in here, and the per-robot pass ran up to a quarter slower from one driver than
+    from another)."""
+    out = np.full(3, -1, dtype=np.int64)
+    assert _scratch_addresses(pad)(out) == pad - 1 + 3.0
+    assert out.tolist() == [0, 0, 0]

@@ -25,6 +25,12 @@ from numba.extending import intrinsic
 
 from swarmfield._jit import DISABLED
 
+#: Alignment (bytes) of a scratch array: a cache line, the width of a 512-bit vector. At the
+#: element's own 8 bytes, where the array started depended on the caller's stack frame, and a
+#: vector load or store of a misaligned array splits over two cache lines: the per-robot
+#: pass ran up to a quarter slower called from one driver than from another.
+ALIGN = 64
+
 if DISABLED:
 
     def floats(n):
@@ -54,6 +60,7 @@ else:
 
             def codegen(context, builder, signature, args):
                 data = cgutils.alloca_once(builder, llty, size=size)
+                data.align = ALIGN
                 ary = make_array(aryty)(context, builder)
                 item = context.get_constant(types.intp, context.get_abi_sizeof(llty))
                 populate_array(
