@@ -361,7 +361,7 @@ def case_transcendentals(spec: dict) -> dict:
 def case_pair_term(spec: dict) -> dict:
     """ns per pair of the avoidance pair term of eq. (9)–(11) (the default "unit" shape) over
     a buffer of pairs, as the sweep computes it (:func:`swarmfield.neighbors.sweep._lane_loop`,
-    8 lanes, the offsets gathered from the robots' positions): in the loop compiled for the
+    8 lanes, the offsets read from the buffer's rows): in the loop compiled for the
     main code path alone (what the sweep runs for this record) and in the loop for any form,
     which reads the path from the record (what it ran before: LLVM computes every path and
     selects one; what the "gradient" shape and the printed form run)."""
@@ -383,14 +383,15 @@ def case_pair_term(spec: dict) -> dict:
     pa_ = np.sort(rng.integers(0, 3900, pairs))
     ps_ = pa_ + rng.integers(1, 100, pairs)
     pr2 = ((sp[pa_] - sp[ps_]) ** 2).sum(axis=1)
+    pd = np.ascontiguousarray((sp[pa_] - sp[ps_]).T).reshape(3 * pairs)  # rows x, y, z
 
     def loop(form: int):
         @numba.njit(cache=False, error_model="numpy")
-        def run(P, pa_, ps_, pr2, sp, out, reps):
+        def run(P, pd, pr2, out, reps):
             wide_vectors()
             for _ in range(reps):
                 t = floats(2048)  # sweep.PAIRS4 (a literal: a stack array)
-                sweep._lane_loop(av.avoidance_lane_eq11, P, form, pairs, pa_, ps_, pr2, sp, t)
+                sweep._lane_loop(av.avoidance_lane_eq11, P, form, pairs, pd, pr2, t)
                 out[0] += t[0] + t[pairs - 1]
 
         return run
@@ -399,8 +400,8 @@ def case_pair_term(spec: dict) -> dict:
     res: dict = {"pairs": pairs}
     for name, form in (("main_form", sweep.MAIN_FORM), ("any_form", sweep.ANY_FORM)):
         run = loop(form)
-        run(P, pa_, ps_, pr2, sp, out, 1)
-        wall = _timed(lambda f=run: f(P, pa_, ps_, pr2, sp, out, reps), spec.get("repeats", 5))[0]
+        run(P, pd, pr2, out, 1)
+        wall = _timed(lambda f=run: f(P, pd, pr2, out, reps), spec.get("repeats", 5))[0]
         res[f"{name}_ns_per_pair"] = wall / reps / pairs * 1e9
     return res
 

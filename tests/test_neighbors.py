@@ -692,13 +692,13 @@ def test_buffered_sweep_adds_as_the_pair_by_pair_sweep():
 
 
 @numba.njit(error_model="numpy")
-def _unit_form_loop(P, n, pa_, ps_, pr2, sp, t):
-    sweep._lane_loop(avoidance_lane_eq11, P, FORM_UNIT, n, pa_, ps_, pr2, sp, t)
+def _unit_form_loop(P, n, pd, pr2, t):
+    sweep._lane_loop(avoidance_lane_eq11, P, FORM_UNIT, n, pd, pr2, t)
 
 
 @numba.njit(error_model="numpy")
-def _record_form_loop(P, n, pa_, ps_, pr2, sp, t):
-    sweep._lane_loop(avoidance_lane_eq11, P, sweep.ANY_FORM, n, pa_, ps_, pr2, sp, t)
+def _record_form_loop(P, n, pd, pr2, t):
+    sweep._lane_loop(avoidance_lane_eq11, P, sweep.ANY_FORM, n, pd, pr2, t)
 
 
 def test_a_lane_loop_compiles_its_own_form_only():
@@ -715,12 +715,13 @@ def test_a_lane_loop_compiles_its_own_form_only():
     tab = table(AVOIDANCE_DTYPE, [rec])
     m = 64
     sp = np.random.default_rng(0).uniform(0, 5, (m, 3))
-    pa_ = np.zeros(m, dtype=np.int64)
-    ps_ = np.arange(m, dtype=np.int64)
+    pd = np.zeros(sweep.PAIRS3)  # the pairs' offsets, rows x, y, z (the sweep's buffer)
+    for c in range(3):
+        pd[c * sweep.PAIRS : c * sweep.PAIRS + m] = sp[0, c] - sp[:, c]
     pr2 = ((sp - sp[0]) ** 2).sum(axis=1)
     t_const, t_record = np.zeros(4 * sweep.PAIRS), np.zeros(4 * sweep.PAIRS)
-    _unit_form_loop(tab[0], m, pa_, ps_, pr2, sp, t_const)
-    _record_form_loop(tab[0], m, pa_, ps_, pr2, sp, t_record)
+    _unit_form_loop(tab[0], m, pd, pr2, t_const)
+    _record_form_loop(tab[0], m, pd, pr2, t_record)
     np.testing.assert_array_equal(t_const, t_record)  # the same terms either way
 
     def exps(fn):

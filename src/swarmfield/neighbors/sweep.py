@@ -46,6 +46,7 @@ from swarmfield.neighbors.cells import U1, U2, _hash, row3
 CHUNK = 256  # robots per work item (hashed layout)
 BUFFER = 128  # candidates screened per batch
 PAIRS = 512  # pairs buffered between flushes (dense layout): at least 2·BUFFER
+PAIRS3 = 3 * PAIRS
 PAIRS4 = 4 * PAIRS
 MAIN_FORM = 0  # the lane's common code path (a record's ``form``), compiled on its own
 ANY_FORM = -1  # the lane reads its code path from the record
@@ -81,38 +82,52 @@ def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
 
 
 @inline
-def _lane_terms(lane, P, n, pa_, ps_, pr2, sp, t):
-    """The lane terms (tx, ty, tz, ok) of the n pairs (pa_[q], ps_[q]) of one class (record
-    P), ρ² in pr2, into the rows of the caller's stack array t (PAIRS each): the loop compiled
-    for MAIN_FORM where ``P.form`` is that, else the one for ANY_FORM (:func:`_lane_loop`)."""
+def _lane_terms(lane, P, n, pd, pr2, t):
+    """The lane terms (tx, ty, tz, ok) of the n pairs of one class (record P), offsets in
+    pd's rows, ρ² in pr2, into the rows of the caller's stack array t (PAIRS each): the loop
+    compiled for MAIN_FORM where ``P.form`` is that, else the one for ANY_FORM
+    (:func:`_lane_loop`)."""
     if P.form == MAIN_FORM:  # (int64: one compiled lane for both loops, not one per literal)
-        _lane_loop(lane, P, np.int64(MAIN_FORM), n, pa_, ps_, pr2, sp, t)
+        _lane_loop(lane, P, np.int64(MAIN_FORM), n, pd, pr2, t)
     else:
-        _lane_loop(lane, P, np.int64(ANY_FORM), n, pa_, ps_, pr2, sp, t)
+        _lane_loop(lane, P, np.int64(ANY_FORM), n, pd, pr2, t)
 
 
 @inline
-def _lane_loop(lane, P, form, n, pa_, ps_, pr2, sp, t):
+def _lane_loop(lane, P, form, n, pd, pr2, t):
     """The lane terms of the n pairs for the code path ``form`` (a constant: MAIN_FORM or
     ANY_FORM) into the stack array t. Its loop stores only into t, which LLVM knows overlaps
-    nothing: the loop vectorises (gathering the offsets); P's fields stay put, and with
+    nothing: the loop vectorises (the offsets read contiguously from pd's rows, where
+    gathering them from the positions cost ≈ 3.2 against ≈ 1.3 ns a pair); P's
+    fields stay put, and with
     MAIN_FORM the lane's other paths are folded away, where a branch on a record field leaves
     every path computed and one selected."""
     for q in range(n):
-        a = pa_[q]
-        s = ps_[q]
-        tx, ty, tz, ok = lane(sp[a, 0] - sp[s, 0], sp[a, 1] - sp[s, 1], sp[a, 2] - sp[s, 2],
-                              pr2[q], P, form)  # fmt: skip
+        tx, ty, tz, ok = lane(pd[q], pd[PAIRS + q], pd[2 * PAIRS + q], pr2[q], P, form)
         t[q] = tx
         t[PAIRS + q] = ty
         t[2 * PAIRS + q] = tz
         t[3 * PAIRS + q] = 1.0 if ok else 0.0
 
 
+@inline
+def _offsets(n, pa_, ps_, sp, pd):
+    """The offsets Δ = p_a − p_s (ft) of the n buffered pairs into pd's rows x, y, z (a
+    gather, vectorised: the cells' screening keeps about one candidate in three, so storing
+    each candidate's offset as it screens would cost more stores than this loop)."""
+    for q in range(n):
+        a = pa_[q]
+        s = ps_[q]
+        pd[q] = sp[a, 0] - sp[s, 0]
+        pd[PAIRS + q] = sp[a, 1] - sp[s, 1]
+        pd[2 * PAIRS + q] = sp[a, 2] - sp[s, 2]
+
+
 @stage
-def flush(term, lane, table, P, n, pa_, ps_, pr2, sp, sid, stab, acc, carry, final):
-    """The n buffered pairs (first robot pa_, second ps_, ρ² pr2, in the order they were
-    found) into the accumulator. Their first robots share one class, of record P.
+def flush(term, lane, table, P, n, pa_, ps_, pd, pr2, sp, sid, stab, acc, carry, final):
+    """The n buffered pairs (first robot pa_, second ps_, offset Δ = p_a − p_s in pd's rows
+    x, y, z, ρ² pr2, in the order they were found) into the accumulator. Their first robots
+    share one class, of record P.
 
     First the lane terms of all n pairs (:func:`_lane_terms`, vectorised, into a stack array
     of its own); then, in buffer order, each pair as a pair-by-pair sweep adds it: for two
@@ -132,7 +147,7 @@ def flush(term, lane, table, P, n, pa_, ps_, pr2, sp, sid, stab, acc, carry, fin
     """
     wide_vectors()
     tq = floats(PAIRS4)  # rows tx, ty, tz, ok: the lane terms, on this call's stack
-    _lane_terms(lane, P, n, pa_, ps_, pr2, sp, tq)
+    _lane_terms(lane, P, n, pd, pr2, tq)
     ca = P.cls if P.antisym != 0 else -1  # -1: never one term for both
     one = ca >= 0  # every record of P's antisymmetric class: no pair needs its class looked up
     for g in range(table.size):
@@ -164,8 +179,8 @@ def flush(term, lane, table, P, n, pa_, ps_, pr2, sp, sid, stab, acc, carry, fin
                     ty = tq[PAIRS + q]
                     tz = tq[2 * PAIRS + q]
                 else:
-                    tx, ty, tz = _pair_term(term, sp[a, 0] - sp[s, 0], sp[a, 1] - sp[s, 1],
-                                            sp[a, 2] - sp[s, 2], r2, sid[a], sid[s], P)  # fmt: skip
+                    tx, ty, tz = _pair_term(term, pd[q], pd[PAIRS + q], pd[2 * PAIRS + q], r2,
+                                            sid[a], sid[s], P)  # fmt: skip
                 ax += tx
                 ay += ty
                 az += tz
@@ -256,6 +271,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
     pa_ = ints(PAIRS)
     ps_ = ints(PAIRS)
     pr2 = floats(PAIRS)
+    pd = floats(PAIRS3)  # the pairs' offsets Δ (ft): rows x, y, z
     carry = floats(5)  # the robot whose pairs go on in the next buffer (see flush)
     carry[0] = -1.0
     r_lo = ints(6)
@@ -292,7 +308,8 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                     s1 = min(r_hi[r], s0 + BUFFER)
                     if n and (n + BUFFER > PAIRS or pa.cls != cls):
                         m = np.int64(n)  # (a literal 0 would type a second flush)
-                        flush(term, lane, table, P, m, pa_, ps_, pr2, sp, sid, stab, acc,
+                        _offsets(m, pa_, ps_, sp, pd)
+                        flush(term, lane, table, P, m, pa_, ps_, pd, pr2, sp, sid, stab, acc,
                                carry, np.bool_(False))  # fmt: skip
                         n = 0
                     P = pa
@@ -319,7 +336,8 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                             pr2[n] = r2
                             n += r2 <= rc2
                     s0 = s1
-    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, sp, sid, stab, acc, carry,
+    _offsets(np.int64(n), pa_, ps_, sp, pd)
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pd, pr2, sp, sid, stab, acc, carry,
            np.bool_(True))  # fmt: skip
 
 

@@ -30,7 +30,7 @@ import numpy as np
 from swarmfield._jit import driver, inline, stage
 from swarmfield._scratch import floats, ints, wide_vectors
 from swarmfield.neighbors.cells import MAX_COORD, U1, U2, row3
-from swarmfield.neighbors.sweep import BUFFER, PAIRS, cell_xyz, flush, half_shell, next_cell
+from swarmfield.neighbors.sweep import BUFFER, PAIRS, PAIRS3, cell_xyz, flush, half_shell, next_cell
 
 #: The type of a listed partner's slot (a swarm holds at most 10⁷ robots).
 PARTNER = np.int32
@@ -257,12 +257,15 @@ def load(lo, hi, X, dim, ws, ref):
 def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
     """All listed pairs within √rc2 whose first robot lies in layer w of the build: screened
     without branches into a buffer and emptied by :func:`.sweep.flush`, as
-    :func:`.sweep.dense_layer` does with the cells' candidates."""
+    :func:`.sweep.dense_layer` does with the cells' candidates, but each candidate's offset
+    stored as it is screened (about two listed pairs in three are kept, where the cells'
+    screening keeps one candidate in three and gathers the kept pairs' offsets after)."""
     wide_vectors()
     _, _, _, sp, sid, stab, starts, acc = ws
     pa_ = ints(PAIRS)
     ps_ = ints(PAIRS)
     pr2 = floats(PAIRS)
+    pd = floats(PAIRS3)  # the pairs' offsets Δ (ft): rows x, y, z
     carry = floats(5)  # the robot whose pairs go on in the next buffer (see flush)
     carry[0] = -1.0
     n = 0
@@ -281,7 +284,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
             f1 = min(e1, e0 + BUFFER)
             if n and (n + BUFFER > PAIRS or pa.cls != cls):
                 m = np.int64(n)  # (a literal 0 would type a second flush)
-                flush(term, lane, table, P, m, pa_, ps_, pr2, sp, sid, stab, acc, carry,
+                flush(term, lane, table, P, m, pa_, ps_, pd, pr2, sp, sid, stab, acc, carry,
                       np.bool_(False))  # fmt: skip
                 n = 0
             P = pa
@@ -296,6 +299,9 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
                     r2 = dx * dx + dy * dy + dz * dz
                     pa_[n] = a
                     ps_[n] = s
+                    pd[n] = dx
+                    pd[PAIRS + n] = dy
+                    pd[2 * PAIRS + n] = dz
                     pr2[n] = r2
                     n += r2 <= rc2
             else:
@@ -307,10 +313,13 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
                     r2 = dx * dx + dy * dy
                     pa_[n] = a
                     ps_[n] = s
+                    pd[n] = dx
+                    pd[PAIRS + n] = dy
+                    pd[2 * PAIRS + n] = 0.0
                     pr2[n] = r2
                     n += r2 <= rc2
             e0 = f1
-    flush(term, lane, table, P, np.int64(n), pa_, ps_, pr2, sp, sid, stab, acc, carry,
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pd, pr2, sp, sid, stab, acc, carry,
           np.bool_(True))  # fmt: skip
 
 
