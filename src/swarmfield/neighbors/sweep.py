@@ -21,8 +21,9 @@ compile time for paths few swarms take). The evaluators of the avoidance field, 
   the right, the three cells of the next row and, in 3D, the nine of the next plane); for two
   robots of the same antisymmetric class (``cls``, equal records: groups may share one) the
   term is added to one and subtracted from the other, else each gets its own. The pairs are
-  screened into a buffer, their lane terms computed in one vectorised loop, then added in
-  the order they were found (:func:`flush`). A layer (row in 2D, plane in 3D) writes only
+  screened into a buffer (with their offsets Δ, which the lanes read contiguously), their
+  lane terms computed in one vectorised loop, then added in the order they were found
+  (:func:`flush`). A layer (row in 2D, plane in 3D) writes only
   to itself and the next one, so the even layers may run on threads, then the odd ones.
 - :func:`hashed_chunks`: each robot sums its own 3^d buckets (each pair twice), any robots on
   any thread. In one cell (an infinite cut-off, or a small swarm) every pair is screened.
