@@ -61,12 +61,9 @@ def _pair_term(term, dx, dy, dz, r2, id_a, id_b, P):
 
 
 @inline
-def _other(term, table, pa, pb, a, s, r2, sp, sid, acc):
-    """The pair (a, s) of robots with different parameter records: each gets its own term
-    (a's in the return value, s's added to acc)."""
-    dx = sp[a, 0] - sp[s, 0]
-    dy = sp[a, 1] - sp[s, 1]
-    dz = sp[a, 2] - sp[s, 2]
+def _other(term, pa, pb, a, s, dx, dy, dz, r2, sid, acc):
+    """The pair (a, s) of robots with different parameter records, at offset Δ = (dx, dy,
+    dz) = p_a − p_s: each gets its own term (a's in the return value, s's added to acc)."""
     tx = 0.0
     ty = 0.0
     tz = 0.0
@@ -125,7 +122,7 @@ def _offsets(n, pa_, ps_, sp, pd):
 
 
 @stage
-def flush(term, lane, table, P, n, pa_, ps_, pd, pr2, sp, sid, stab, acc, carry, final):
+def flush(term, lane, table, P, n, pa_, ps_, pd, pr2, sid, stab, acc, carry, final):
     """The n buffered pairs (first robot pa_, second ps_, offset Δ = p_a − p_s in pd's rows
     x, y, z, ρ² pr2, in the order they were found) into the accumulator. Their first robots
     share one class, of record P.
@@ -191,7 +188,8 @@ def flush(term, lane, table, P, n, pa_, ps_, pd, pr2, sp, sid, stab, acc, carry,
                 ba = min(ba, r2)
                 acc[s, 3] = min(acc[s, 3], r2)
         else:
-            tx, ty, tz, mine = _other(term, table, P, table[stab[s]], a, s, r2, sp, sid, acc)
+            tx, ty, tz, mine = _other(term, P, table[stab[s]], a, s, pd[q], pd[PAIRS + q],
+                                      pd[2 * PAIRS + q], r2, sid, acc)  # fmt: skip
             if mine:
                 ax += tx
                 ay += ty
@@ -310,7 +308,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                     if n and (n + BUFFER > PAIRS or pa.cls != cls):
                         m = np.int64(n)  # (a literal 0 would type a second flush)
                         _offsets(m, pa_, ps_, sp, pd)
-                        flush(term, lane, table, P, m, pa_, ps_, pd, pr2, sp, sid, stab, acc,
+                        flush(term, lane, table, P, m, pa_, ps_, pd, pr2, sid, stab, acc,
                                carry, np.bool_(False))  # fmt: skip
                         n = 0
                     P = pa
@@ -338,7 +336,7 @@ def dense_layer(term, lane, table, w, three, nx, ny, nz, rc2, ws):
                             n += r2 <= rc2
                     s0 = s1
     _offsets(np.int64(n), pa_, ps_, sp, pd)
-    flush(term, lane, table, P, np.int64(n), pa_, ps_, pd, pr2, sp, sid, stab, acc, carry,
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pd, pr2, sid, stab, acc, carry,
            np.bool_(True))  # fmt: skip
 
 

@@ -284,7 +284,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
             f1 = min(e1, e0 + BUFFER)
             if n and (n + BUFFER > PAIRS or pa.cls != cls):
                 m = np.int64(n)  # (a literal 0 would type a second flush)
-                flush(term, lane, table, P, m, pa_, ps_, pd, pr2, sp, sid, stab, acc, carry,
+                flush(term, lane, table, P, m, pa_, ps_, pd, pr2, sid, stab, acc, carry,
                       np.bool_(False))  # fmt: skip
                 n = 0
             P = pa
@@ -319,7 +319,7 @@ def list_layer(term, lane, table, w, three, nx, ny, rc2, ws, start, partner):
                     pr2[n] = r2
                     n += r2 <= rc2
             e0 = f1
-    flush(term, lane, table, P, np.int64(n), pa_, ps_, pd, pr2, sp, sid, stab, acc, carry,
+    flush(term, lane, table, P, np.int64(n), pa_, ps_, pd, pr2, sid, stab, acc, carry,
           np.bool_(True))  # fmt: skip
 
 
